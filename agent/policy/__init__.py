@@ -1,0 +1,1 @@
+"""Learned policies: ONNX models with metadata the runtime checks at load."""
