@@ -1,0 +1,172 @@
+"""Which behaviour runs this cycle, following the game (FC Portugal-style scheduling).
+
+- BeforeKickOff / Goal_*: beam once to the formation position, then hold the prepare pose.
+- After a fall (any mode): get up from the front or the back, then prepare again.
+- PlayOn (and the other running modes): prepare (the chosen behaviour's start pose), then
+  run it. ``sprint`` hands over to ``stop`` near the target (or when the run's time is
+  nearly spent, or once the target is behind), then the robot stands.
+- GameOver: stand still.
+
+The head layer runs every cycle over the body behaviour; it guarantees that some joint
+speed is non-zero every cycle (the real server freezes a robot whose speeds are all 0).
+A learned behaviour whose model is missing or mismatched falls back to ``fallback`` with
+one warning.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from agent.policy.metadata import ModelError
+from behaviors.base import Behavior, BehaviorContext, BuildOptions, MotorCommand
+from behaviors.beam import BEAM_MODES
+from behaviors.fall import BACK, FRONT, FallDetector
+from behaviors.head import KEEPALIVE_RAD_S
+from behaviors.registry import BehaviorRegistry
+
+log = logging.getLogger(__name__)
+
+#: Start pose a main behaviour is prepared with (others start as they are).
+PREPARE = {"sprint": "sprint_pose"}
+
+
+@dataclass
+class Plan:
+    """What the user asked for: the PlayOn behaviour and where to go."""
+
+    behavior: str = "sprint"
+    target_m: tuple[float, float] | None = None  # team frame
+    stop_distance_m: float = 0.8  # sprint hands over to stop this far from the target
+    stop_time_s: float = 2.5  # ... or when this little of the run is left
+    fallback: str = "stand"
+
+
+class Scheduler:
+    """Picks and steps the behaviour of each cycle; ``current`` names the body behaviour."""
+
+    def __init__(self, registry: BehaviorRegistry, options: BuildOptions, plan: Plan) -> None:
+        self.registry = registry
+        self.options = options
+        self.plan = plan
+        self.robot = options.robot
+        self.fall = FallDetector()
+        self.head = registry.create("head", options)
+        self._cache: dict[str, Behavior] = {}
+        self.warnings: list[str] = []
+        self.current: str | None = None
+        self._stage = "prepare"  # prepare -> main -> (stop) -> done
+        self._beamed_mode: str | None = None
+        self._ka_sign = 1.0
+        self.history: list[tuple[int, str]] = []  # (cycle, behaviour) at each switch
+
+    # --- behaviours ---------------------------------------------------------
+    def behavior(self, name: str) -> Behavior:
+        """The instance of ``name`` (built once); a learned one without usable model falls back."""
+        if name not in self._cache:
+            try:
+                self._cache[name] = self.registry.create(name, self.options)
+            except ModelError as e:
+                msg = f"behaviour {name!r} unavailable ({e}); using {self.plan.fallback!r} instead"
+                log.warning(msg)
+                self.warnings.append(msg)
+                self._cache[name] = self.registry.create(self.plan.fallback, self.options)
+        return self._cache[name]
+
+    def available(self, name: str) -> bool:
+        """Whether ``name`` runs itself (not a fallback)."""
+        return self.behavior(name).name == name
+
+    def _switch(self, name: str, ctx: BehaviorContext) -> Behavior:
+        b = self.behavior(name)
+        if self.current != name:
+            b.reset()
+            self.current = name
+            self.history.append((ctx.cycle, name))
+            log.info("cycle %d (%s): behaviour %s", ctx.cycle, ctx.play_mode, name)
+        return b
+
+    # --- decisions ------------------------------------------------------------
+    def _prepare_name(self) -> str:
+        """What to hold before the game starts: the main behaviour's start pose, else stand."""
+        return PREPARE.get(self.plan.behavior, "stand")
+
+    def _should_stop(self, ctx: BehaviorContext) -> bool:
+        if ctx.time_left_s is not None and ctx.time_left_s <= self.plan.stop_time_s:
+            return True
+        d = ctx.distance_to_target_m()
+        if d is None:
+            return False
+        if d <= self.plan.stop_distance_m:
+            return True
+        if ctx.heading_deg is not None and ctx.position_m is not None and ctx.target_m is not None:
+            dx, dy = ctx.target_m[0] - ctx.position_m[0], ctx.target_m[1] - ctx.position_m[1]
+            h = math.radians(ctx.heading_deg)
+            return dx * math.cos(h) + dy * math.sin(h) < 0 and d < 3.0  # passed it
+        return False
+
+    def _choose(self, ctx: BehaviorContext) -> str:
+        mode = ctx.play_mode
+        state = self.fall.update(ctx)
+        if self.current in ("getup_front", "getup_back") and not self.behavior(self.current).is_finished(ctx):
+            return self.current
+        if state in (FRONT, BACK) and mode != "GameOver":
+            self._stage = "prepare"
+            return "getup_front" if state == FRONT else "getup_back"
+        if mode == "GameOver":
+            return "stand"
+        if mode in BEAM_MODES:
+            if self._beamed_mode != mode:
+                self._beamed_mode = mode
+                self._stage = "prepare"
+                return "beam"
+            return self._prepare_name()
+        self._beamed_mode = None
+        return self._play(ctx)
+
+    def _play(self, ctx: BehaviorContext) -> str:
+        main = self.plan.behavior
+        if self._stage == "prepare":
+            prep = PREPARE.get(main)
+            if prep is None or (self.current == prep and self.behavior(prep).is_finished(ctx)):
+                self._stage = "main"
+            else:
+                return prep
+        if self._stage == "main":
+            if main == "sprint" and self._should_stop(ctx):
+                self._stage = "stop"
+            elif self.current == main and self.behavior(main).is_finished(ctx):
+                self._stage = "done"
+            else:
+                return main
+        if self._stage == "stop":
+            if self.current == "stop" and self.behavior("stop").is_finished(ctx):
+                self._stage = "done"
+            else:
+                return "stop"
+        # done: a sprint ends standing; any other behaviour keeps going (a pose holds itself)
+        return "stand" if main == "sprint" else main
+
+    # --- one cycle --------------------------------------------------------------
+    def step(self, ctx: BehaviorContext) -> MotorCommand:
+        """The merged command of this cycle (no NaN; never all zero)."""
+        body = self._switch(self._choose(ctx), ctx).step(ctx)
+        cmd = self.head.step(ctx).merged_over(body)
+        speed = np.nan_to_num(cmd.speed_rad_s, nan=0.0)
+        cmd.speed_rad_s = self.keep_alive(speed)
+        return cmd
+
+    def keep_alive(self, speed_rad_s: np.ndarray) -> np.ndarray:
+        """Give the head yaw +-0.01 rad/s (alternating) when every speed would print as 0."""
+        if not np.any(np.abs(speed_rad_s) >= 5e-5):
+            speed_rad_s = speed_rad_s.copy()
+            speed_rad_s[self.robot.joint_index("hj1")] = self._ka_sign * KEEPALIVE_RAD_S
+            self._ka_sign = -self._ka_sign
+        return speed_rad_s
+
+    @property
+    def finished(self) -> bool:
+        return self._stage == "done"

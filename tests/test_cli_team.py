@@ -1,0 +1,88 @@
+"""Team composition legality, the team plan, start.sh/kill.sh, and the CLI front end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agent.cli import main
+from agent.team import DEFAULT_TYPES, check_composition, composition_problems, plan_team
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_default_team_is_legal():
+    assert composition_problems(DEFAULT_TYPES) == []
+
+
+@pytest.mark.parametrize("types, problem", [
+    ([0] * 8 + [1, 2, 3], "8 robots of type 0 > 7"),
+    ([0] * 5 + [1] * 5 + [2], "10 robots in the two most used types > 9"),
+    ([0] * 6 + [1] * 5, "2 robot types < 3"),
+    ([0] * 12, "12 players > 11"),
+    ([0, 1, 7], "unknown robot types [7]"),
+])
+def test_illegal_compositions_are_named(types, problem):
+    problems = composition_problems(types)
+    assert any(problem in p for p in problems), problems
+    with pytest.raises(ValueError, match="illegal team"):
+        check_composition(types)
+
+
+def test_partial_team_must_be_completable():
+    assert composition_problems([0] * 7) == []  # 4 free slots can still add two types
+    assert composition_problems([0] * 5 + [1] * 4) == []
+    assert composition_problems([0] * 6 + [1] * 4)  # 10 in the two most used types
+    assert composition_problems([0, 0, 0], complete=True) == ["1 robot types < 3"]
+
+
+def test_types_without_models_fall_back_with_a_warning(tmp_path):
+    plans = plan_team(11, models_dir=tmp_path)
+    assert [p.robot_type for p in plans] == list(DEFAULT_TYPES)
+    assert all(p.behavior == "stand" and "has no model" in p.warning for p in plans)
+    assert [p.unum for p in plans] == list(range(1, 12))
+
+
+def test_team_dry_run_cli(capsys, tmp_path):
+    assert main(["team", "--players", "4", "--types", "0,1,2,2", "--dry-run", "--models-dir", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert sum(line.startswith("player ") for line in out.splitlines()) == 4
+    assert main(["team", "--players", "8", "--types", "0,0,0,0,0,0,0,0", "--dry-run"]) == 2
+
+
+def test_unknown_behaviour_is_a_clean_error(capsys):
+    rc = main(["--behavior", "moonwalk", "--seconds", "0.1"])
+    assert rc == 2 and "unknown behaviour 'moonwalk'" in capsys.readouterr().err
+
+
+def test_start_and_kill_scripts_manage_only_their_pids(tmp_path):
+    """start.sh against a port with no server: players start, fail to connect, kill.sh cleans up."""
+    pid_file = REPO / "team.pids"
+    if pid_file.exists():
+        pytest.skip("a team is running from this checkout")
+    bystander = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        r = subprocess.run([str(REPO / "start.sh"), "127.0.0.1", "1"], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        pids = [int(x) for x in pid_file.read_text().split()]
+        assert len(pids) == 11 and bystander.pid not in pids
+        r = subprocess.run([str(REPO / "kill.sh")], capture_output=True, text=True, timeout=30)
+        assert r.returncode == 0 and not pid_file.exists()
+        assert bystander.poll() is None  # untouched
+    finally:
+        bystander.kill()
+        pid_file.unlink(missing_ok=True)
+
+
+def test_embedded_run_prints_a_summary():
+    pytest.importorskip("mujoco")
+    proc = subprocess.run([sys.executable, "-m", "agent.cli", "--behavior", "sprint_pose", "--seconds", "2", "--json"],
+                          capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert s["cycles"] >= 50 and s["falls"] == 0 and s["missed_cycles"] == 0
+    assert s["behaviors_run"][:2] == ["beam", "stand"] and "sprint_pose" in s["behaviors_run"]
