@@ -48,6 +48,9 @@ class GameState:
     play_mode: str
     unum: int | None = None
     team: str | None = None  # "left" | "right"
+    #: GS sub-list tags in message order when they differ from the standard layout
+    #: (``unum team`` when set, then ``sl sr t pm``); absent values read 0 / "" then.
+    layout: tuple[str, ...] | None = None
 
 
 @dataclass
@@ -88,6 +91,9 @@ class Vision:
     myorien_deg: float | None = None  # training cheat: heading of the head's forward axis
     ballpos_m: Vec3 | None = None  # training cheat
     players_first: bool = False
+    #: Number of ``P`` groups before the landmark group when only some precede it
+    #: (None: none or all of them, as ``players_first`` says).
+    objects_position: int | None = None
 
     @property
     def ball(self) -> Polar | None:
@@ -106,6 +112,8 @@ class Perception:
     joints_deg: dict[str, float] = field(default_factory=dict)
     forces: dict[str, ForceReading] = field(default_factory=dict)
     vision: Vision | None = None
+    #: Top-level predicates the codec does not know, as text, in message order (not re-encoded).
+    unknown: list[str] = field(default_factory=list)
 
     def without_cheats(self) -> "Perception":
         """A copy with ``mypos``/``myorien``/``ballpos`` removed (what a match gives)."""
