@@ -1,0 +1,83 @@
+"""Batched rotation helpers (leading batch axes everywhere, radians inside)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+_I3 = np.eye(3)
+
+
+# skew(v) = v @ _SKEW_BASIS reshaped: one matmul instead of a stack of 9 entries
+_SKEW_BASIS = np.array([
+    [0, 0, 0, 0, 0, -1, 0, 1, 0],
+    [0, 0, 1, 0, 0, 0, -1, 0, 0],
+    [0, -1, 0, 1, 0, 0, 0, 0, 0],
+], float)
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """(..., 3) -> (..., 3, 3) cross-product matrices."""
+    return (v @ _SKEW_BASIS).reshape(v.shape[:-1] + (3, 3))
+
+
+def axis_angle_matrices(k: np.ndarray, k2: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
+    """Rodrigues with precomputed ``k = skew(axis)`` and ``k2 = k @ k``: (...,) angles -> (..., 3, 3)."""
+    s = np.sin(angle_rad)[..., None, None]
+    c = (1.0 - np.cos(angle_rad))[..., None, None]
+    return _I3 + s * k + c * k2
+
+
+def exp_so3(w_rad: np.ndarray) -> np.ndarray:
+    """Rotation vectors (N, 3) -> rotation matrices (N, 3, 3) (Rodrigues, sinc form)."""
+    theta = np.sqrt((w_rad * w_rad).sum(axis=-1))
+    a = np.sinc(theta / np.pi)[:, None, None]  # sin(t)/t
+    b = 0.5 * np.sinc(theta / (2.0 * np.pi))[:, None, None] ** 2  # (1 - cos t)/t^2
+    w = skew(w_rad)
+    return _I3 + a * w + b * (w @ w)
+
+
+def log_so3(r: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) -> rotation vectors (N, 3); accurate below ~170 deg."""
+    cos = np.clip((np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    theta = np.arccos(cos)
+    v = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], axis=-1)
+    scale = np.where(theta > 1e-9, theta / np.maximum(2.0 * np.sin(theta), 1e-12), 0.5)
+    return v * scale[:, None]
+
+
+def rot_z(angle_rad: np.ndarray) -> np.ndarray:
+    """(N,) -> (N, 3, 3) rotations about +z."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    r = np.zeros(angle_rad.shape + (3, 3))
+    r[..., 0, 0] = c
+    r[..., 0, 1] = -s
+    r[..., 1, 0] = s
+    r[..., 1, 1] = c
+    r[..., 2, 2] = 1.0
+    return r
+
+
+def wrap_deg(a: np.ndarray) -> np.ndarray:
+    """Wrap degrees to [-180, 180)."""
+    return (np.asarray(a) + 180.0) % 360.0 - 180.0
+
+
+def wrap_rad(a: np.ndarray) -> np.ndarray:
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def tilt_from_gravity(acc: np.ndarray) -> np.ndarray:
+    """Smallest rotation (N, 3, 3) torso->world that maps the measured specific force
+    (torso frame, +g up at rest) onto world +z; its heading is that of the torso's
+    forward axis staying in the vertical plane (no yaw added)."""
+    g = acc / np.maximum(np.linalg.norm(acc, axis=-1, keepdims=True), 1e-9)
+    # world z expressed in body = g; build body->world with rows (x_w, y_w, z_w) in body coords
+    fwd = np.zeros_like(g)
+    fwd[:, 1] = 1.0
+    y_w = fwd - np.einsum("ni,ni->n", fwd, g)[:, None] * g
+    y_w /= np.maximum(np.linalg.norm(y_w, axis=-1, keepdims=True), 1e-9)
+    x_w = np.cross(y_w, g)
+    # rows of R (torso->world) are the world axes expressed in the torso frame
+    r = np.stack([x_w, y_w, g], axis=-2)
+    # this R gives heading +90 deg (forward = world +y); rotate so forward = world +x (heading 0)
+    return rot_z(np.full(acc.shape[0], -np.pi / 2)) @ r

@@ -1,0 +1,97 @@
+"""World model on real-server traces (fast: a few traces, N=1 and a small batch)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from agent.inspect_trace import default_parser, inspect_trace, read_trace, teleport_cycles
+from agent.paths import traces_dir
+from agent.perception import PerceptionBatch
+from agent.robot import get_robot
+from agent.worldmodel import WorldModel, reset_counter, with_target
+
+TRACES = traces_dir()
+pytestmark = pytest.mark.skipif(not TRACES.exists(), reason="shared traces not available")
+
+
+def _perceptions(name: str):
+    meta, records = read_trace(TRACES / name)
+    parse = default_parser()
+    return meta, [parse(r["recv"]) for r in records]
+
+
+def _run(robot, perceptions, n: int = 1):
+    wm = WorldModel(robot)
+    st = wm.initial_state(n)
+    states = []
+    for p in perceptions:
+        b = PerceptionBatch.from_perceptions([p] * n, robot)
+        st = wm.update(st, b)
+        states.append(st)
+    return states
+
+
+def test_batch_has_no_cheat_fields():
+    names = {f.name for f in dataclasses.fields(PerceptionBatch)}
+    assert not names & {"mypos", "mypos_m", "myorien", "myorien_deg", "ballpos", "ballpos_m"}
+
+
+def test_identical_without_cheats():
+    meta, percs = _perceptions("nao0_turns.jsonl")
+    robot = get_robot(meta["robot_type"])
+    assert any(p.vision is not None and p.vision.myorien_deg is not None for p in percs)
+    a = _run(robot, percs)
+    b = _run(robot, [p.without_cheats() for p in percs])
+    for sa, sb in zip(a, b):
+        for f in dataclasses.fields(sa):
+            np.testing.assert_array_equal(getattr(sa, f.name), getattr(sb, f.name))
+
+
+def test_heading_small_on_standing_trace():
+    r = inspect_trace(TRACES / "nao0_crouch_s1.jsonl")
+    assert r["parse_errors"] == 0 and r["messages"] == 251 and r["vision_messages"] == 84
+    assert r["yaw_mae_deg"] < 0.2 and r["yaw_p95_deg"] < 0.5
+    assert r["z_mae_m"] < 0.01 and r["pos_mae_m"] < 0.1
+
+
+def test_teleports_detected_on_turns():
+    meta, _ = _perceptions("nao0_turns.jsonl")
+    r = inspect_trace(TRACES / "nao0_turns.jsonl")
+    detected = r["teleports_detected"]
+    for tc in teleport_cycles(meta):
+        assert any(tc <= d <= tc + 6 for d in detected), (tc, detected)
+    # every detection is the placement, a trainer move, or the BeforeKickOff clearing right after it
+    for d in detected:
+        assert d < 10 or any(tc <= d <= tc + 15 for tc in teleport_cycles(meta)), d
+    assert r["yaw_mae_deg"] < 0.5
+
+
+def test_batched_equals_single_and_clock_jitter():
+    meta, percs = _perceptions("nao4_random_s2.jsonl")  # its clock prints 0.01 steps
+    robot = get_robot(meta["robot_type"])
+    percs = percs[:120]
+    single = _run(robot, percs, 1)
+    triple = _run(robot, percs, 3)
+    for s1, s3 in zip(single, triple):
+        np.testing.assert_allclose(s3.heading_deg, np.repeat(s1.heading_deg, 3), atol=1e-9)
+        np.testing.assert_allclose(s3.z_m, np.repeat(s1.z_m, 3), atol=1e-12)
+    assert all(np.all(s.dt_s == 0.02) for s in single)
+    assert single[-1].step_count[0] == len(percs) - 1
+
+
+def test_counter_target_and_derivatives():
+    meta, percs = _perceptions("nao0_march_s1.jsonl")
+    robot = get_robot(meta["robot_type"])
+    states = _run(robot, percs[:90])
+    n_vis = sum(p.vision is not None for p in percs[:90])
+    assert states[-1].counter[0] == n_vis
+    st = reset_counter(states[-1])
+    assert st.counter[0] == 0
+    st = with_target(st, 90.0)
+    assert st.target_heading_deg[0] == 90.0
+    prev, cur = states[-2], states[-1]
+    np.testing.assert_allclose(cur.d_joint_dps, (cur.joint_deg - prev.joint_deg) / 0.02)
+    np.testing.assert_allclose(cur.d_gyro_dps2, (cur.gyro_dps - prev.gyro_dps) / 0.02)
