@@ -1,0 +1,74 @@
+"""Sensor arithmetic shared by the World: rotations and the FRP contact reduction.
+
+Pure numpy functions, no state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GRAVITY_MPS2 = np.array([0.0, 0.0, -9.81])
+
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions (w, x, y, z) -> (N, 3, 3) rotation matrices (world-from-body)."""
+    q = np.asarray(q, dtype=np.float64)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    r = np.empty((q.shape[0], 3, 3))
+    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    r[:, 0, 1] = 2 * (x * y - w * z)
+    r[:, 0, 2] = 2 * (x * z + w * y)
+    r[:, 1, 0] = 2 * (x * y + w * z)
+    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    r[:, 1, 2] = 2 * (y * z - w * x)
+    r[:, 2, 0] = 2 * (x * z - w * y)
+    r[:, 2, 1] = 2 * (y * z + w * x)
+    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def yaw_quat(yaw_deg: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of a rotation by ``yaw_deg`` about world z."""
+    h = np.radians(yaw_deg) / 2
+    return np.array([np.cos(h), 0.0, 0.0, np.sin(h)])
+
+
+def accelerometer(v_now_mps: np.ndarray, v_prev_mps: np.ndarray, rot: np.ndarray, dt_s: float) -> np.ndarray:
+    """The server's ACC: ``R^T (dv/dt - g)`` in the torso frame, (N, 3) m/s^2.
+
+    ``v_now``/``v_prev`` are torso linear velocities (world) at two consecutive
+    pre-physics passes, ``rot`` (N, 3, 3) the torso orientation at the later one.
+    """
+    a_world = (v_now_mps - v_prev_mps) / dt_s - GRAVITY_MPS2
+    return np.einsum("nji,nj->ni", rot, a_world)
+
+
+def reduce_foot_contacts(
+    owner: np.ndarray,
+    n_owners: int,
+    force_w: np.ndarray,
+    pos_w: np.ndarray,
+    foot_pos_w: np.ndarray,
+    foot_rot: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Sum contact forces per foot sensor.
+
+    ``owner`` (C,) flat sensor index of each contact (robot * S + sensor), ``force_w``
+    (C, 3) force acting on the foot (world), ``pos_w`` (C, 3) contact points (world),
+    ``foot_pos_w``/``foot_rot`` (C, 3)/(C, 3, 3) pose of the foot body of each contact.
+    Returns per owner: force sum in the foot frame (n_owners, 3), force-weighted sum of
+    contact points in the foot frame (n_owners, 3), sum of weights (n_owners,), and the
+    contact count (n_owners,). Weight = |force|.
+    """
+    f_local = np.einsum("cji,cj->ci", foot_rot, force_w)
+    p_local = np.einsum("cji,cj->ci", foot_rot, pos_w - foot_pos_w)
+    wgt = np.linalg.norm(force_w, axis=1)
+    fsum = np.zeros((n_owners, 3))
+    psum = np.zeros((n_owners, 3))
+    wsum = np.zeros(n_owners)
+    cnt = np.zeros(n_owners)
+    np.add.at(fsum, owner, f_local)
+    np.add.at(psum, owner, p_local * wgt[:, None])
+    np.add.at(wsum, owner, wgt)
+    np.add.at(cnt, owner, 1.0)
+    return fsum, psum, wsum, cnt

@@ -1,0 +1,693 @@
+"""The batched SimSpark-like simulation of N NAOs on one MuJoCo model.
+
+Used by both the TCP server (``independent=False``: one field, robots collide) and
+training (``independent=True``: N robots that never touch each other, stepped by one
+``mj_step``). See :class:`World` for the contract and ``simulator/WORLD_API.md``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import logging
+from typing import Any, Sequence
+
+import mujoco
+import numpy as np
+
+from agent.perception import LANDMARK_NAMES, MAX_LINES, PLAY_MODES, PerceptionBatch
+from agent.robot import RobotSpec, nao
+from simulator.mjcf import BALL_RADIUS_M, build_mjcf
+from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, PhysicsConfig, config_hash
+from simulator.sensors import accelerometer, quat_to_mat, reduce_foot_contacts, yaw_quat
+
+log = logging.getLogger(__name__)
+
+VISION_INTERVAL = 3
+_VISION_KEYS = ("landmark_seen", "landmark_pol", "ball_seen", "ball_pol", "line_count", "line_pol")
+
+
+def _load_vision() -> Any:
+    """``simulator.vision`` if it exists (it is optional), else None."""
+    if importlib.util.find_spec("simulator.vision") is None:
+        return None
+    return importlib.import_module("simulator.vision")
+
+
+def move_angle_from_facing_deg(facing_deg: float) -> float:
+    """Server move/beam angle A for a robot facing ``facing_deg`` (0 = +x, ccw): A = facing - 90."""
+    return facing_deg - 90.0
+
+
+class World:
+    """N simulated NAOs (any mix of types 0-4), a floor and a ball; one 0.02 s cycle per ``step()``.
+
+    Construction: ``World(robot_types, independent=True, seed=0, config=DEFAULT_PHYSICS,
+    vision=True, vision_noise=True)``. Robot ``i`` starts upright in the zero pose at
+    (-1 - 2i, 0) facing +y, soles on the ground, with zero joint commands.
+
+    Joint layout: every per-joint array (commands, ``PerceptionBatch.joint_deg``) uses the
+    columns of ``self.layout`` (a RobotSpec): the type-4 spec if any robot is type 4,
+    else the first robot's spec; J = ``len(self.layout.joint_names)``. For robots with
+    fewer joints (types 0-3 in a world with type 4) the missing columns (``rlj7``,
+    ``llj7``) are ignored on input and 0 on output; force sensors likewise (``rf1``,
+    ``lf1`` never in contact). Homogeneous worlds therefore use exactly
+    ``nao(t).joint_names`` order.
+
+    Commands (server semantics):
+
+    * ``set_joint_speeds(rad_s)`` -- (N, J) target joint speeds, rad/s, clamped to each
+      joint's max speed (6.1395; type 2 ankles 8.80667 pitch / 3.47234 roll), motor torque
+      limited to +-10 N*m (ODE motor semantics: the target speed is reached within a
+      substep using at most 10 N*m x 0.02 s of impulse per cycle). Commands persist until replaced. ``set_joint_speed(i, name, v)``
+      changes one. Non-finite values are ignored (previous command kept).
+    * ``place(i, x, y, z, heading_deg, keep_joints=True)`` -- the trainer ``move`` /
+      ``beam``: torso centre to (x, y, z) (z = 0.4 for beam), upright, rotated RotZ(A) with
+      A = ``heading_deg`` = the server's move angle (A = -90 faces +x); joint angles kept
+      (or zeroed), every velocity zeroed. ``place_facing(i, x, y, z, facing_deg)`` takes the
+      direction the robot faces (0 = +x). Effective from the next ``step()`` (the server's
+      pre-physics pass), so the next accelerometer reading sees the velocity reset.
+    * ``set_joint_pose(i, joint_deg)`` -- (J,) array (layout order) or {name: deg};
+      sets angles, zeroes joint velocities.
+    * ``place_ball(pos_m, vel_mps=(0,0,0))``.
+
+    ``step()`` = one server cycle: pre-physics pass (accelerometer sample, drag), then
+    ``config.substeps`` MuJoCo steps, then sensors. ``perceive()`` returns the perception the
+    server would generate at the end of that cycle:
+
+    * ``gyro_dps`` torso angular velocity in the torso frame (x right, y forward, z up), deg/s;
+    * ``acc_mps2`` with the real one-step lag: (v_k - v_{k-1})/0.02 - g, both velocities
+      sampled at consecutive pre-physics passes, rotated into the torso frame of the later
+      one (+9.81 z at rest; alternates ~0 / ~19.6 while repeatedly moved in the air);
+    * ``joint_deg`` hinge angles, deg;
+    * ``force_*`` FRP: summed contact force on the foot in the foot frame and the
+      |force|-weighted mean contact point relative to the foot centre in the foot frame,
+      averaged over the cycle's substeps; only where the foot had contact;
+    * vision fields from ``simulator.vision.observe`` on vision cycles only (every 3rd
+      cycle per robot; ``self.vision_phase[i]`` counts cycles, a robot sees when
+      ``vision_phase % 3 == 0`` after the increment);
+    * ``time_s`` = cycles * 0.02, ``game_time_s``/``play_mode`` copied from the public
+      arrays ``self.game_time_s``/``self.play_mode`` (the referee's business).
+
+    All values are rounded to 2 decimals like the server's text.
+
+    Auto-disable (ODE emulation, ``config.autodisable``): a robot whose joint commands are
+    all exactly 0 and whose dofs all move slower than the thresholds for
+    ``config.autodisable_steps`` cycles is frozen: it stays exactly where it is (also in
+    the air after a ``place``), reports ACC (0, 0, 9.81) and GYR 0, keeps the FRP it had
+    when it froze (cleared by ``place``), until any non-zero joint command (or, on a shared
+    field, a contact with another robot or the ball) wakes it. ``frozen`` (N,) bool.
+
+    Ground truth: ``torso_pos_m()`` (N,3), ``torso_rotation()`` (N,3,3) world-from-torso
+    (model frame x right, y forward, z up), ``torso_vel_mps()`` (N,3) world,
+    ``torso_angvel_rad_s()`` (N,3) torso frame, ``head_pos_m()``, ``head_rotation()``,
+    ``com_pos_m()``, ``body_pos_m(name)``, ``ball_pos_m()``, ``ball_vel_mps()``,
+    ``facing_deg()`` (direction the torso's forward axis points, 0 = +x), ``joint_deg()``.
+
+    Deterministic: the same seed and the same calls give identical perceptions.
+    """
+
+    def __init__(
+        self,
+        robot_types: Sequence[int],
+        independent: bool = True,
+        seed: int = 0,
+        config: PhysicsConfig = DEFAULT_PHYSICS,
+        vision: bool = True,
+        vision_noise: bool = True,
+    ) -> None:
+        self.types = [int(t) for t in robot_types]
+        self.n = len(self.types)
+        self.independent = bool(independent)
+        self.config = config
+        self.config_hash = config_hash(config)
+        self.specs: list[RobotSpec] = [nao(t) for t in self.types]
+        self.layout: RobotSpec = nao(4) if 4 in self.types else self.specs[0]
+        self.rng = np.random.default_rng(seed)
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.types, config, independent))
+        self.data = mujoco.MjData(self.model)
+        self._vision_mod = _load_vision() if vision else None
+        self.vision_noise = bool(vision_noise)
+        self._index()
+        n, jl, sl = self.n, len(self.layout.joint_names), len(self.layout.force_sensors)
+        self.cycle = 0
+        self.game_time_s = np.zeros(n)
+        self.play_mode = np.zeros(n, np.int16)  # index into PLAY_MODES; BeforeKickOff
+        self.vision_phase = np.zeros(n, np.int64)
+        self.cal_offset_m = (
+            self._vision_mod.draw_calibration_offset(self.rng, n) if self._vision_mod is not None else np.zeros((n, 3))
+        )
+        self.frozen = np.zeros(n, bool)
+        self._idle = np.zeros(n, np.int64)
+        self._cmd = np.zeros((n, jl))
+        #: (N, J) per-motor torque limit, N*m (config value; may be randomised by a trainer)
+        self.torque_limit_nm = np.full((n, jl), float(config.torque_limit_nm))
+        self._acc = np.tile([0.0, 0.0, 9.81], (n, 1))
+        self._v_prev = np.zeros((n, 3))
+        self._frp_f = np.zeros((n, sl, 3))
+        self._frp_c = np.zeros((n, sl, 3))
+        self._frp_on = np.zeros((n, sl), bool)
+        self._wake_contact = np.zeros(n, bool)
+        self.last_vision: dict[str, Any] | None = None
+        for i in range(n):
+            self.place(i, -1.0 - 2.0 * i, 0.0, self.specs[i].sole_below_torso_m + 0.0002, 0.0, keep_joints=False)
+        mujoco.mj_forward(self.model, self.data)
+        self._v_prev[:] = self._torso_v()
+        self._kin_dirty = False
+
+    # ------------------------------------------------------------------ indexing
+    def _index(self) -> None:
+        m = self.model
+        n, layout = self.n, self.layout
+        jl, sl = len(layout.joint_names), len(layout.force_sensors)
+        name = lambda obj, s: mujoco.mj_name2id(m, obj, s)  # noqa: E731
+        self._root_q = np.zeros(n, np.int64)
+        self._root_v = np.zeros(n, np.int64)
+        self._q_range = []
+        self._v_range = []
+        self._jq = np.zeros((n, jl), np.int64)
+        self._jv = np.zeros((n, jl), np.int64)
+        self._eq = np.zeros((n, jl), np.int64)
+        self._jvalid = np.zeros((n, jl), bool)
+        self._torso_b = np.zeros(n, np.int64)
+        self._head_b = np.zeros(n, np.int64)
+        self._foot_b = np.zeros((n, sl), np.int64)
+        self._svalid = np.zeros((n, sl), bool)
+        self._max_speed = np.zeros((n, jl))
+        geom_owner = np.full(m.ngeom, -1, np.int64)  # flat foot-sensor index or -1
+        geom_robot = np.full(m.ngeom, -1, np.int64)
+        for i, spec in enumerate(self.specs):
+            p = f"r{i}/"
+            jr = name(mujoco.mjtObj.mjOBJ_JOINT, p + "root")
+            self._root_q[i], self._root_v[i] = m.jnt_qposadr[jr], m.jnt_dofadr[jr]
+            nq = 7 + len(spec.joints)
+            self._q_range.append((int(self._root_q[i]), int(self._root_q[i]) + nq))
+            self._v_range.append((int(self._root_v[i]), int(self._root_v[i]) + nq - 1))
+            for j in spec.joints:
+                c = layout.joint_names.index(j.perceptor)
+                jid = name(mujoco.mjtObj.mjOBJ_JOINT, p + j.perceptor)
+                self._jq[i, c], self._jv[i, c] = m.jnt_qposadr[jid], m.jnt_dofadr[jid]
+                self._eq[i, c] = name(mujoco.mjtObj.mjOBJ_EQUALITY, p + j.effector + "/motor")
+                self._jvalid[i, c] = True
+                self._max_speed[i, c] = j.max_speed_rad_s
+            self._torso_b[i] = name(mujoco.mjtObj.mjOBJ_BODY, p + "torso")
+            self._head_b[i] = name(mujoco.mjtObj.mjOBJ_BODY, p + "head")
+            for b in spec.bodies:
+                if b.collides:
+                    geom_robot[name(mujoco.mjtObj.mjOBJ_GEOM, p + b.name)] = i
+                if b.touch_sensor:
+                    s = layout.force_sensors.index(b.touch_sensor)
+                    self._foot_b[i, s] = name(mujoco.mjtObj.mjOBJ_BODY, p + b.name)
+                    self._svalid[i, s] = True
+                    geom_owner[name(mujoco.mjtObj.mjOBJ_GEOM, p + b.name)] = i * sl + s
+        self._geom_owner = geom_owner
+        self._geom_robot = geom_robot
+        self._floor_g = name(mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self._ball_g = name(mujoco.mjtObj.mjOBJ_GEOM, "ball")
+        jb = name(mujoco.mjtObj.mjOBJ_JOINT, "ball/root")
+        self._ball_q, self._ball_v = int(m.jnt_qposadr[jb]), int(m.jnt_dofadr[jb])
+        self._ball_b = name(mujoco.mjtObj.mjOBJ_BODY, "ball")
+        self._jv_flat = self._jv[self._jvalid]
+        self._jq_flat = self._jq[self._jvalid]
+        self._eq_flat = self._eq[self._jvalid]
+        # flat joint index of every equality id (motors only)
+        self._eq_to_flat = np.full(m.neq, -1, np.int64)
+        self._eq_to_flat[self._eq_flat] = np.arange(self._eq_flat.size)
+        self._flat_robot = np.nonzero(self._jvalid)[0]
+        self._robot_dofs = [np.arange(a, b) for a, b in self._v_range]
+        self._efc_equality = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        self._integrate = (
+            mujoco.mj_Euler if int(m.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_EULER) else mujoco.mj_implicit
+        )
+        self._dof_robot = np.full(m.nv, -1, np.int64)
+        for i, (a, b) in enumerate(self._v_range):
+            self._dof_robot[a:b] = i
+
+    # ------------------------------------------------------------------ commands
+    def set_joint_speeds(self, rad_s: np.ndarray) -> None:
+        """(N, J) target speeds in ``self.layout.joint_names`` order, rad/s (persist)."""
+        a = np.asarray(rad_s, dtype=np.float64)
+        if a.shape != self._cmd.shape:
+            raise ValueError(f"expected shape {self._cmd.shape}, got {a.shape}")
+        ok = np.isfinite(a) & self._jvalid
+        self._cmd[ok] = np.clip(a, -self._max_speed, self._max_speed)[ok]
+
+    def set_joint_speed(self, i: int, name: str, rad_s: float) -> None:
+        """One joint (perceptor or effector name) of robot ``i``, rad/s."""
+        if not np.isfinite(rad_s):
+            return
+        c = self.layout.joint_names.index(self.specs[i].joint(name).perceptor)
+        m = self._max_speed[i, c]
+        self._cmd[i, c] = min(max(float(rad_s), -m), m)
+
+    def joint_speed_commands(self) -> np.ndarray:
+        """Current (clamped) commands, (N, J) rad/s (a copy)."""
+        return self._cmd.copy()
+
+    def place(self, i: int, x: float, y: float, z: float, heading_deg: float, keep_joints: bool = True) -> None:
+        """Trainer move / beam of robot ``i``: torso centre (x, y, z), upright, RotZ(heading_deg).
+
+        ``heading_deg`` is the server's move angle A (A = -90 faces +x). Velocities zeroed.
+        """
+        q, v = self.data.qpos, self.data.qvel
+        a = self._root_q[i]
+        q[a : a + 3] = (x, y, z)
+        q[a + 3 : a + 7] = yaw_quat(heading_deg)
+        if not keep_joints:
+            cols = self._jvalid[i]
+            q[self._jq[i][cols]] = 0.0
+        v0, v1 = self._v_range[i]
+        v[v0:v1] = 0.0
+        self._frp_on[i] = False
+        self._kin_dirty = True
+
+    def place_facing(self, i: int, x: float, y: float, z: float, facing_deg: float, keep_joints: bool = True) -> None:
+        """``place`` with the direction the robot faces (0 = +x, counter-clockwise)."""
+        self.place(i, x, y, z, move_angle_from_facing_deg(facing_deg), keep_joints)
+
+    def set_joint_pose(self, i: int, joint_deg: np.ndarray | dict[str, float]) -> None:
+        """Set robot ``i``'s joint angles (deg; layout-order array or {name: deg}); joint velocities zeroed."""
+        q, v = self.data.qpos, self.data.qvel
+        if isinstance(joint_deg, dict):
+            for nm, val in joint_deg.items():
+                c = self.layout.joint_names.index(self.specs[i].joint(nm).perceptor)
+                q[self._jq[i, c]] = np.radians(val)
+                v[self._jv[i, c]] = 0.0
+        else:
+            a = np.asarray(joint_deg, dtype=np.float64)
+            cols = self._jvalid[i]
+            q[self._jq[i][cols]] = np.radians(a[cols])
+            v[self._jv[i][cols]] = 0.0
+        self._kin_dirty = True
+
+    def place_ball(self, pos_m: Sequence[float], vel_mps: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        """Ball centre to ``pos_m`` with linear velocity ``vel_mps`` (angular zeroed)."""
+        a, b = self._ball_q, self._ball_v
+        self.data.qpos[a : a + 3] = pos_m
+        self.data.qpos[a + 3 : a + 7] = (1, 0, 0, 0)
+        self.data.qvel[b : b + 3] = vel_mps
+        self.data.qvel[b + 3 : b + 6] = 0.0
+        self._kin_dirty = True
+
+    # ------------------------------------------------------------------ stepping
+    def _torso_v(self) -> np.ndarray:
+        v = self.data.qvel
+        return np.stack([v[self._root_v + k] for k in range(3)], axis=1)
+
+    def _torso_rot_from_q(self) -> np.ndarray:
+        q = self.data.qpos
+        return quat_to_mat(np.stack([q[self._root_q + 3 + k] for k in range(4)], axis=1))
+
+    def step(self) -> None:
+        """Advance every robot by one 0.02 s server cycle."""
+        m, d, cfg = self.model, self.data, self.config
+        # wake-up: any non-zero command (or a contact from another robot / the ball)
+        cmd_nonzero = (self._cmd != 0.0).any(axis=1)
+        wake = self.frozen & (cmd_nonzero | self._wake_contact)
+        self.frozen &= ~wake
+        self._idle[wake] = 0
+        # pre-physics pass: accelerometer (lags one step), then actuators
+        v_now = self._torso_v()
+        acc = accelerometer(v_now, self._v_prev, self._torso_rot_from_q(), CYCLE_S)
+        self._v_prev = v_now
+        cmd = self._cmd[self._jvalid]
+        frozen_idx = np.nonzero(self.frozen)[0]
+        saved = [(d.qpos[slice(*self._q_range[i])].copy()) for i in frozen_idx]
+        # physics
+        sl = len(self.layout.force_sensors)
+        n_own = self.n * sl
+        fsum = np.zeros((n_own, 3))
+        psum = np.zeros((n_own, 3))
+        wsum = np.zeros(n_own)
+        cnt = np.zeros(n_own)
+        self._wake_contact[:] = False
+        h = cfg.timestep_s
+        budget = self.torque_limit_nm[self._jvalid] * CYCLE_S
+        for _ in range(cfg.substeps):
+            self._motor_substep(cmd, h, budget)
+            if d.ncon:
+                f, p, w, c = self._foot_contacts()
+                if f is not None:
+                    fsum += f
+                    psum += p
+                    wsum += w
+                    cnt += c
+        for i, qs in zip(frozen_idx, saved):
+            d.qpos[slice(*self._q_range[i])] = qs
+            d.qvel[slice(*self._v_range[i])] = 0.0
+        self._kin_dirty = True
+        # sensors of this cycle
+        k = cfg.substeps
+        on = (cnt > 0).reshape(self.n, sl) & self._svalid
+        f_avg = (fsum / k).reshape(self.n, sl, 3)
+        c_avg = (psum / np.maximum(wsum, 1e-12)[:, None]).reshape(self.n, sl, 3)
+        live = ~self.frozen
+        self._frp_on[live] = on[live]
+        self._frp_f[live] = np.where(on[..., None], f_avg, 0.0)[live]
+        self._frp_c[live] = np.where(on[..., None], c_avg, 0.0)[live]
+        acc[self.frozen] = (0.0, 0.0, 9.81)
+        self._acc = acc
+        self.cycle += 1
+        self.vision_phase += 1
+        if cfg.autodisable:
+            self._update_autodisable(cmd_nonzero)
+
+    def _motor_substep(self, cmd: np.ndarray, h: float, budget: np.ndarray) -> None:
+        """One MuJoCo substep with ODE-like velocity motors.
+
+        Each hinge's motor is an equality row (reference q + v*h, reaches ``v`` within the
+        substep). Like ODE's motor row (FMax 10 N*m over a 0.02 s step) a motor may spend at
+        most ``torque_limit * cycle`` of impulse per cycle (``budget``, per motor, N*m*s,
+        updated in place). A motor whose row would need more than its remaining budget
+        is switched off for this substep and applies exactly the remaining budget
+        instead (re-solved before integrating, so the limit is never exceeded).
+        """
+        m, d = self.model, self.data
+        integrate = self._integrate
+        m.eq_data[self._eq_flat, 0] = d.qpos[self._jq_flat] + cmd * h
+        limit = np.maximum(budget, 0.0) / h  # N*m allowed in this substep
+        active = limit > 0.0
+        sat_torque = np.zeros_like(cmd)
+        d.eq_active[self._eq_flat] = active
+        d.qfrc_applied[self._jv_flat] = 0.0
+        eq = self._efc_equality
+        for _ in range(4):
+            mujoco.mj_forward(m, d)
+            nefc = d.nefc
+            rows = np.nonzero(d.efc_type[:nefc] == eq)[0]
+            flat = self._eq_to_flat[d.efc_id[rows]]
+            f = d.efc_force[rows]
+            ok = flat >= 0
+            flat, f = flat[ok], f[ok]
+            over = np.abs(f) > limit[flat]
+            if not over.any():
+                break
+            hit = flat[over]
+            sat_torque[hit] = np.sign(f[over]) * limit[hit]
+            active[hit] = False
+            d.eq_active[self._eq_flat[hit]] = 0
+            d.qfrc_applied[self._jv_flat[hit]] = sat_torque[hit]
+        used = np.zeros_like(cmd)
+        used[flat] = np.abs(f)
+        used[~active] = np.abs(sat_torque[~active])
+        budget -= used * h
+        integrate(m, d)
+
+    def _update_autodisable(self, cmd_nonzero: np.ndarray) -> None:
+        cfg, v = self.config, self.data.qvel
+        for i in range(self.n):
+            if self.frozen[i]:
+                continue
+            if cmd_nonzero[i]:
+                self._idle[i] = 0
+                continue
+            a, b = self._v_range[i]
+            lin = np.abs(v[a : a + 3]).max()
+            ang = np.abs(v[a + 3 : b]).max()
+            if lin <= cfg.autodisable_linear_mps and ang <= cfg.autodisable_angular_rad_s:
+                self._idle[i] += 1
+                if self._idle[i] >= cfg.autodisable_steps:
+                    self.frozen[i] = True
+                    self.data.qvel[a:b] = 0.0
+            else:
+                self._idle[i] = 0
+
+    def _foot_contacts(self):
+        d = self.data
+        con = d.contact
+        g = con.geom
+        o1 = self._geom_owner[g[:, 0]]
+        o2 = self._geom_owner[g[:, 1]]
+        if not self.independent:
+            r1, r2 = self._geom_robot[g[:, 0]], self._geom_robot[g[:, 1]]
+            other = (r1 >= 0) & (r2 >= 0) & (r1 != r2) | ((r1 >= 0) & (g[:, 1] == self._ball_g)) | (
+                (r2 >= 0) & (g[:, 0] == self._ball_g)
+            )
+            if other.any():
+                self._wake_contact[r1[other & (r1 >= 0)]] = True
+                self._wake_contact[r2[other & (r2 >= 0)]] = True
+        sel = np.nonzero((o1 >= 0) | (o2 >= 0))[0]
+        if sel.size == 0:
+            return None, None, None, None
+        adr = con.efc_address[sel]
+        ok = adr >= 0
+        sel, adr = sel[ok], adr[ok]
+        if sel.size == 0:
+            return None, None, None, None
+        ef = d.efc_force
+        f_c = np.stack([ef[adr], ef[adr + 1], ef[adr + 2]], axis=1)
+        frame = con.frame[sel].reshape(-1, 3, 3)
+        f_on_g2 = np.einsum("cji,cj->ci", frame, f_c)  # contact frame -> world, force on geom2
+        is1 = o1[sel] >= 0
+        owner = np.where(is1, o1[sel], o2[sel])
+        force = np.where(is1[:, None], -f_on_g2, f_on_g2)
+        sl = len(self.layout.force_sensors)
+        body = self._foot_b.reshape(-1)[owner]
+        return reduce_foot_contacts(
+            owner, self.n * sl, force, con.pos[sel], d.xpos[body], d.xmat[body].reshape(-1, 3, 3)
+        )
+
+    # ------------------------------------------------------------------ perception
+    def _kin(self) -> None:
+        if self._kin_dirty:
+            mujoco.mj_kinematics(self.model, self.data)
+            self._kin_dirty = False
+
+    def joint_deg(self) -> np.ndarray:
+        """(N, J) joint angles in layout order, deg (unrounded; 0 for missing columns)."""
+        out = np.degrees(self.data.qpos[self._jq])
+        out[~self._jvalid] = 0.0
+        return out
+
+    def perceive(self, players: Any = None, own_index: np.ndarray | None = None) -> PerceptionBatch:
+        """The perception of every robot after the last ``step()`` (see class docstring).
+
+        ``players``/``own_index`` are passed to ``simulator.vision.observe`` (shared field);
+        the full vision result of the last vision cycle is kept in ``self.last_vision``.
+        """
+        n = self.n
+        b = PerceptionBatch.zeros(n, self.layout)
+        b.time_s[:] = round(self.cycle * CYCLE_S, 2)
+        b.game_time_s[:] = self.game_time_s
+        b.play_mode[:] = self.play_mode
+        v = self.data.qvel
+        gyr = np.degrees(np.stack([v[self._root_v + 3 + k] for k in range(3)], axis=1))
+        gyr[self.frozen] = 0.0
+        b.gyro_dps[:] = np.round(gyr, 2)
+        b.acc_mps2[:] = np.round(self._acc, 2)
+        b.joint_deg[:] = np.round(self.joint_deg(), 2)
+        b.force_contact[:] = self._frp_on
+        b.force_f_n[:] = np.round(self._frp_f, 2)
+        b.force_c_m[:] = np.round(self._frp_c, 2)
+        if self._vision_mod is not None:
+            see = (self.vision_phase % VISION_INTERVAL) == 0
+            if see.any():
+                idx = np.nonzero(see)[0]
+                self._kin()
+                obs = self._vision_mod.observe(
+                    self.head_pos_m()[idx],
+                    self.head_rotation()[idx],
+                    np.broadcast_to(self.ball_pos_m(), (idx.size, 3)),
+                    self.rng,
+                    self.cal_offset_m[idx],
+                    self.vision_noise,
+                    players=players,
+                    own_index=None if own_index is None else np.asarray(own_index)[idx],
+                )
+                b.vision[idx] = True
+                for key in _VISION_KEYS:
+                    getattr(b, key)[idx] = obs[key]
+                obs["robots"] = idx
+                self.last_vision = obs
+        return b
+
+    # ------------------------------------------------------------------ ground truth
+    def torso_pos_m(self) -> np.ndarray:
+        """(N, 3) torso centres, world, m."""
+        q = self.data.qpos
+        return np.stack([q[self._root_q + k] for k in range(3)], axis=1)
+
+    def torso_rotation(self) -> np.ndarray:
+        """(N, 3, 3) world-from-torso (model frame x right, y forward, z up)."""
+        return self._torso_rot_from_q()
+
+    def torso_vel_mps(self) -> np.ndarray:
+        """(N, 3) torso linear velocity, world, m/s."""
+        return self._torso_v()
+
+    def torso_angvel_rad_s(self) -> np.ndarray:
+        """(N, 3) torso angular velocity in the torso frame, rad/s."""
+        v = self.data.qvel
+        return np.stack([v[self._root_v + 3 + k] for k in range(3)], axis=1)
+
+    def facing_deg(self) -> np.ndarray:
+        """(N,) world direction of the torso's forward (+y) axis projected on the ground, deg (0 = +x)."""
+        r = self.torso_rotation()
+        return np.degrees(np.arctan2(r[:, 1, 1], r[:, 0, 1]))
+
+    def head_pos_m(self) -> np.ndarray:
+        """(N, 3) head centres, world, m (the server's ``mypos`` for the left team)."""
+        self._kin()
+        return self.data.xpos[self._head_b].copy()
+
+    def head_rotation(self) -> np.ndarray:
+        """(N, 3, 3) world-from-head."""
+        self._kin()
+        return self.data.xmat[self._head_b].reshape(-1, 3, 3).copy()
+
+    def body_pos_m(self, name: str) -> np.ndarray:
+        """(N, 3) centre of body ``name`` (e.g. ``rfoot``) of every robot, world."""
+        self._kin()
+        ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"r{i}/{name}") for i in range(self.n)]
+        return self.data.xpos[ids].copy()
+
+    def com_pos_m(self) -> np.ndarray:
+        """(N, 3) whole-robot centre of mass, world."""
+        self._kin()
+        m, d = self.model, self.data
+        out = np.zeros((self.n, 3))
+        for i in range(self.n):
+            ids = np.nonzero(m.body_rootid == self._torso_b[i])[0]
+            w = m.body_mass[ids]
+            out[i] = (d.xipos[ids] * w[:, None]).sum(0) / w.sum()
+        return out
+
+    def ball_pos_m(self) -> np.ndarray:
+        """(3,) ball centre, world."""
+        return self.data.qpos[self._ball_q : self._ball_q + 3].copy()
+
+    def ball_vel_mps(self) -> np.ndarray:
+        """(3,) ball linear velocity, world."""
+        return self.data.qvel[self._ball_v : self._ball_v + 3].copy()
+
+
+# ---------------------------------------------------------------------- two cores
+def _worker(conn, types: list[int], independent: bool, seed: int, config: PhysicsConfig, vision: bool) -> None:
+    """Worker process of :class:`ParallelWorld`: serves method calls on its own World."""
+    w = World(types, independent=independent, seed=seed, config=config, vision=vision)
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            break
+        op, args = msg
+        try:
+            if op == "cycle":
+                cmds, n_steps = args
+                if cmds is not None:
+                    w.set_joint_speeds(cmds)
+                for _ in range(n_steps):
+                    w.step()
+                conn.send(("ok", w.perceive()))
+            else:
+                conn.send(("ok", getattr(w, op)(*args)))
+        except Exception as exc:  # report to the parent instead of dying silently
+            conn.send(("error", repr(exc)))
+    conn.close()
+
+
+class ParallelWorld:
+    """N robots split over ``workers`` processes, each with its own :class:`World` (two cores).
+
+    Robot ``i`` lives in worker ``i // chunk``. Worker k uses seed ``seed + k``, so results
+    are deterministic for a given (seed, workers). Batch API:
+
+    * ``cycle(cmds=None, n_steps=1) -> PerceptionBatch`` -- set (N, J) joint speeds (or keep
+      them), step every worker in parallel, return the concatenated perception;
+    * ``call(method, *args)`` -- run a World method in every worker and return the list of
+      results (e.g. ``call("torso_pos_m")``); ``gather(method)`` concatenates array results;
+    * ``place(i, ...)``, ``place_facing(i, ...)``, ``set_joint_pose(i, ...)`` route to the
+      owning worker with the local index.
+
+    Close with ``close()`` (or use as a context manager).
+    """
+
+    def __init__(
+        self,
+        robot_types: Sequence[int],
+        workers: int = 2,
+        independent: bool = True,
+        seed: int = 0,
+        config: PhysicsConfig = DEFAULT_PHYSICS,
+        vision: bool = True,
+    ) -> None:
+        import multiprocessing as mp
+
+        types = [int(t) for t in robot_types]
+        self.n = len(types)
+        workers = max(1, min(workers, self.n))
+        self.chunk = -(-self.n // workers)
+        self.layout = nao(4) if 4 in types else nao(types[0])
+        ctx = mp.get_context("spawn")
+        self._conns = []
+        self._procs = []
+        for k in range(workers):
+            part = types[k * self.chunk : (k + 1) * self.chunk]
+            if not part:
+                break
+            a, b = ctx.Pipe()
+            p = ctx.Process(target=_worker, args=(b, part, independent, seed + k, config, vision), daemon=True)
+            p.start()
+            self._conns.append(a)
+            self._procs.append(p)
+        self._sizes = [len(types[k * self.chunk : (k + 1) * self.chunk]) for k in range(len(self._conns))]
+
+    def _recv(self, conn):
+        status, val = conn.recv()
+        if status != "ok":
+            raise RuntimeError(f"ParallelWorld worker failed: {val}")
+        return val
+
+    def cycle(self, cmds: np.ndarray | None = None, n_steps: int = 1) -> PerceptionBatch:
+        offs = np.cumsum([0] + self._sizes)
+        for k, c in enumerate(self._conns):
+            part = None if cmds is None else np.asarray(cmds)[offs[k] : offs[k + 1]]
+            c.send(("cycle", (part, n_steps)))
+        batches = [self._recv(c) for c in self._conns]
+        return _concat_batches(batches)
+
+    def call(self, method: str, *args) -> list:
+        for c in self._conns:
+            c.send((method, args))
+        return [self._recv(c) for c in self._conns]
+
+    def gather(self, method: str, *args) -> np.ndarray:
+        return np.concatenate(self.call(method, *args), axis=0)
+
+    def _route(self, method: str, i: int, *args):
+        k, local = divmod(i, self.chunk)
+        self._conns[k].send((method, (local, *args)))
+        return self._recv(self._conns[k])
+
+    def place(self, i: int, *args, **kw) -> None:
+        self._route("place", i, *args, *kw.values())
+
+    def place_facing(self, i: int, *args, **kw) -> None:
+        self._route("place_facing", i, *args, *kw.values())
+
+    def set_joint_pose(self, i: int, joint_deg) -> None:
+        self._route("set_joint_pose", i, joint_deg)
+
+    def close(self) -> None:
+        for c in self._conns:
+            try:
+                c.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self._procs:
+            p.join(timeout=5)
+        self._conns, self._procs = [], []
+
+    def __enter__(self) -> "ParallelWorld":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _concat_batches(batches: list[PerceptionBatch]) -> PerceptionBatch:
+    import dataclasses
+
+    if len(batches) == 1:
+        return batches[0]
+    fields = {f.name: np.concatenate([getattr(b, f.name) for b in batches], axis=0) for f in dataclasses.fields(PerceptionBatch)}
+    return PerceptionBatch(**fields)

@@ -1,0 +1,181 @@
+"""Physics core of the embedded simulator: model parameters, sensors, freezing, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from agent.robot import nao
+from simulator.mjcf import build_mjcf
+from simulator.physics_config import DEFAULT_PHYSICS, config_hash
+from simulator.world import World
+
+
+def _model(types, independent=True):
+    return mujoco.MjModel.from_xml_string(build_mjcf(types, DEFAULT_PHYSICS, independent))
+
+
+def test_config_hash_stable_and_in_model():
+    h = config_hash(DEFAULT_PHYSICS)
+    assert len(h) == 12 and h == config_hash(DEFAULT_PHYSICS)
+    assert h in build_mjcf([0], DEFAULT_PHYSICS, True)
+
+
+@pytest.mark.parametrize("rtype", [0, 1, 2, 3, 4])
+def test_masses_inertias_ranges(rtype):
+    spec = nao(rtype)
+    m = _model([rtype])
+    total = 0.0
+    for b in spec.bodies:
+        bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"r0/{b.name}")
+        assert m.body_mass[bid] == pytest.approx(b.mass_kg, rel=1e-9)
+        assert np.allclose(m.body_inertia[bid], b.inertia_kg_m2(), rtol=1e-6)
+        total += m.body_mass[bid]
+    assert total == pytest.approx(4.6071, abs=1e-6)
+    for j in spec.joints:
+        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"r0/{j.perceptor}")
+        assert np.allclose(np.degrees(m.jnt_range[jid]), (j.min_deg, j.max_deg))
+        assert np.allclose(m.jnt_axis[jid], np.array(j.axis) / np.linalg.norm(j.axis))
+    assert m.body_mass[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "ball")] == pytest.approx(0.026)
+
+
+def test_reference_table_values():
+    spec = nao(0)
+    assert spec.body("torso").inertia_kg_m2()[0] == pytest.approx(4.3004e-3, rel=1e-3)
+    assert spec.body("neck").inertia_kg_m2()[0] == pytest.approx(4.4983e-5, rel=1e-3)
+    assert spec.body("rthigh").inertia_kg_m2()[0] == pytest.approx(5.6146e-4, rel=1e-3)
+    assert nao(4).body("rtoe").inertia_kg_m2()[1] == pytest.approx(1.2024e-5, rel=1e-3)
+
+
+def test_no_self_collision_but_robots_collide_on_field():
+    m = _model([0, 0], independent=False)
+    g = lambda s: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, s)  # noqa: E731
+    coll = lambda a, b: bool((m.geom_contype[a] & m.geom_conaffinity[b]) or (m.geom_contype[b] & m.geom_conaffinity[a]))  # noqa: E731
+    assert not coll(g("r0/rfoot"), g("r0/lfoot"))
+    assert coll(g("r0/rfoot"), g("r1/lfoot"))
+    assert coll(g("r0/rfoot"), g("floor")) and coll(g("ball"), g("r1/head"))
+    mi = _model([0, 0], independent=True)
+    gi = lambda s: mujoco.mj_name2id(mi, mujoco.mjtObj.mjOBJ_GEOM, s)  # noqa: E731
+    a, b = gi("r0/rfoot"), gi("r1/lfoot")
+    assert not ((mi.geom_contype[a] & mi.geom_conaffinity[b]) or (mi.geom_contype[b] & mi.geom_conaffinity[a]))
+
+
+def test_speed_clamp_incl_type2_ankles():
+    w = World([0, 2], seed=0, vision=False)
+    w.set_joint_speeds(np.full((2, len(w.layout.joint_names)), 100.0))
+    c = w.joint_speed_commands()
+    jn = w.layout.joint_names
+    assert c[0, jn.index("rlj5")] == pytest.approx(math.pi * 351.77 / 180)
+    assert c[1, jn.index("rlj5")] == pytest.approx(8.80667)
+    assert c[1, jn.index("llj6")] == pytest.approx(3.47234)
+    assert c[1, jn.index("rlj4")] == pytest.approx(6.1395, abs=1e-4)
+
+
+def test_standing_force_zero_pose():
+    w = World([0], seed=0, vision=False)
+    w.set_joint_speed(0, "he1", 0.01)
+    for _ in range(40):
+        w.step()
+    p = w.perceive()
+    assert p.force_contact[0].all()
+    total = p.force_f_n[0, :, 2].sum()
+    assert total == pytest.approx(45.2, abs=0.3)
+    assert np.allclose(p.force_c_m[0, :, 2], -0.01, atol=0.006)
+    assert np.allclose(p.acc_mps2[0], (0, 0, 9.81), atol=0.05)
+
+
+def test_torque_limit_holds_10nm():
+    """A robot lifted into the air: a knee command far above max speed saturates but moves at <= max speed."""
+    w = World([0], seed=0, vision=False)
+    w.place(0, 0.0, 0.0, 2.0, -90.0)
+    jn = w.layout.joint_names
+    cmd = np.zeros((1, len(jn)))
+    cmd[0, jn.index("rlj4")] = -50.0
+    cmd[0, jn.index("hj1")] = 0.01
+    w.set_joint_speeds(cmd)
+    w.step()
+    q0 = w.joint_deg()[0, jn.index("rlj4")]
+    w.step()
+    dq = w.joint_deg()[0, jn.index("rlj4")] - q0
+    assert dq == pytest.approx(-math.degrees(6.1395 * 0.02), abs=0.3)
+
+
+def test_accelerometer_lag_during_repeated_moves():
+    """Moving the robot every other cycle in the air alternates ACC z between ~0 and ~19.6 (real §10)."""
+    w = World([0], seed=0, vision=False)
+    w.set_joint_speed(0, "he1", 0.01)
+    w.step()
+    accs = []
+    for k in range(6):
+        if k % 2 == 0:
+            w.place(0, -14.0, 0.0, 0.4, -90.0)
+        w.step()
+        accs.append(w.perceive().acc_mps2[0, 2])
+    # first after the move: lagged standing reading ~9.81 (velocity 0 both times)
+    assert accs[1] == pytest.approx(0.0, abs=0.1)
+    assert accs[2] == pytest.approx(19.62, abs=0.1)
+    assert accs[3] == pytest.approx(0.0, abs=0.1)
+    assert accs[4] == pytest.approx(19.62, abs=0.1)
+
+
+def test_frozen_robot_hangs_in_air_and_wakes():
+    w = World([0], seed=0, vision=False)
+    for _ in range(20):  # all commands 0, at rest -> auto-disabled
+        w.step()
+    assert w.frozen[0]
+    w.place(0, -5.0, 0.0, 0.4, -90.0)
+    for _ in range(10):
+        w.step()
+    p = w.perceive()
+    assert w.frozen[0]
+    assert w.torso_pos_m()[0, 2] == pytest.approx(0.4)
+    assert not p.force_contact[0].any()
+    assert np.allclose(p.acc_mps2[0], (0, 0, 9.81))
+    w.set_joint_speed(0, "he1", 0.01)
+    for _ in range(10):
+        w.step()
+    assert not w.frozen[0]
+    assert w.torso_pos_m()[0, 2] < 0.395
+    assert w.perceive().force_contact[0].all()
+
+
+def test_placement_heading():
+    w = World([0], seed=0, vision=False)
+    w.set_joint_speed(0, "he1", 0.01)
+    w.place(0, -3.0, 2.0, 0.4, -90.0)
+    assert w.facing_deg()[0] == pytest.approx(0.0, abs=1e-6)
+    w.place_facing(0, -3.0, 2.0, 0.4, 35.0)
+    assert w.facing_deg()[0] == pytest.approx(35.0, abs=1e-6)
+    assert np.allclose(w.torso_pos_m()[0], (-3.0, 2.0, 0.4))
+
+
+def _run(seed):
+    w = World([0, 4], seed=seed)
+    jn = w.layout.joint_names
+    out = []
+    for t in range(12):
+        c = np.zeros((2, len(jn)))
+        c[:, jn.index("rlj3")] = np.sin(t / 3.0)
+        c[:, jn.index("hj1")] = 0.5
+        w.set_joint_speeds(c)
+        w.step()
+        p = w.perceive()
+        out.append(np.concatenate([p.joint_deg.ravel(), p.acc_mps2.ravel(), p.force_f_n.ravel(), p.landmark_pol.ravel()]))
+    return np.array(out), w
+
+
+def test_determinism_and_vision_cycle():
+    a, w = _run(3)
+    b, _ = _run(3)
+    assert np.array_equal(a, b)
+    p = w.perceive()
+    assert p.joint_deg.shape == (2, 24) and p.force_f_n.shape == (2, 4, 3)
+    # vision every third cycle
+    seen = []
+    for _ in range(6):
+        w.step()
+        seen.append(bool(w.perceive().vision[0]))
+    assert sum(seen) == 2
