@@ -17,6 +17,8 @@ not controlled by the policy, so ``he1`` alternates +-``HEAD_KEEPALIVE_RAD_S`` e
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from agent.robot import RobotSpec
@@ -26,39 +28,79 @@ DEFAULT_K = 7.0
 HEAD_KEEPALIVE_RAD_S = 0.01
 
 
-def _body_ranges_deg(robot: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
-    js = [robot.joint(n) for n in robot.body_joint_names]
-    return np.array([j.min_deg for j in js]), np.array([j.max_deg for j in js])
+@dataclass(frozen=True)
+class JointTables:
+    """Per-robot constants of the action mapping, computed once per ``RobotSpec``.
+
+    Arrays are read-only; get them with ``joint_tables(robot)`` (cached on the spec)."""
+
+    min_deg: np.ndarray  # (B,) body joint lower limits, deg
+    max_deg: np.ndarray  # (B,) upper limits, deg
+    half_span_deg: np.ndarray  # (B,) (max - min) / 2
+    max_step_deg: np.ndarray  # (B,) server speed limit per 20 ms step, deg
+    min_step_deg: np.ndarray  # (B,) -max_step_deg
+    head_index: tuple[int, ...]  # indices of the head joints in message order
+    body_index: np.ndarray  # (B,) indices of the body joints in message order
+    n_joints: int
+
+    @classmethod
+    def from_robot(cls, robot: RobotSpec) -> "JointTables":
+        names = robot.joint_names
+        js = [robot.joint(n) for n in robot.body_joint_names]
+        lo = np.array([j.min_deg for j in js], float)
+        hi = np.array([j.max_deg for j in js], float)
+        head = tuple(names.index(h) for h in robot.head_joints)
+        body = np.array([i for i in range(len(names)) if i not in head], np.intp)
+        step = np.degrees([j.max_speed_rad_s * CYCLE_S for j in js])
+        half, neg = (hi - lo) / 2.0, -step
+        for a in (lo, hi, half, step, neg, body):
+            a.flags.writeable = False
+        return cls(lo, hi, half, step, neg, head, body, len(names))
+
+
+#: Attribute under which ``joint_tables`` caches its result on a ``RobotSpec`` instance
+#: (outside the dataclass fields: equality, hashing and repr are unaffected).
+_TABLES_ATTR = "_agent_action_joint_tables"
+
+
+def joint_tables(robot: RobotSpec) -> JointTables:
+    """The action constants of ``robot``, built on first use and cached on the spec."""
+    tables = robot.__dict__.get(_TABLES_ATTR)
+    if tables is None:
+        tables = JointTables.from_robot(robot)
+        object.__setattr__(robot, _TABLES_ATTR, tables)  # frozen dataclass: a cache, not a field
+    return tables
 
 
 def max_step_deg(robot: RobotSpec) -> np.ndarray:
     """Server speed limit of every body joint in degrees per 20 ms step."""
-    return np.degrees([robot.joint(n).max_speed_rad_s * CYCLE_S for n in robot.body_joint_names])
+    return joint_tables(robot).max_step_deg.copy()
 
 
 def targets_from_action(x: np.ndarray, robot: RobotSpec) -> np.ndarray:
     """Policy output (N, B) -> target angles (N, B) in degrees (x clipped to [-1, 1])."""
-    a, b = _body_ranges_deg(robot)
-    return (np.clip(x, -1.0, 1.0) + 1.0) * (b - a) / 2.0 + a
+    t = joint_tables(robot)
+    out = (np.minimum(np.maximum(x, -1.0), 1.0) + 1.0) * t.half_span_deg  # == (clip(x) + 1)(b - a)/2 exactly
+    out += t.min_deg
+    return out
 
 
 def speeds_from_targets(targets_deg: np.ndarray, joint_deg: np.ndarray, robot: RobotSpec, k: float = DEFAULT_K) -> np.ndarray:
     """Targets and current angles (N, B) of the body joints (deg) -> speeds (N, B) in rad/s."""
-    limit = max_step_deg(robot)
-    step_deg = np.clip((targets_deg - joint_deg) / k, -limit, limit)
+    t = joint_tables(robot)
+    step_deg = (np.subtract(targets_deg, joint_deg)) / k
+    np.maximum(step_deg, t.min_step_deg, out=step_deg)  # == np.clip, without its dispatch overhead
+    np.minimum(step_deg, t.max_step_deg, out=step_deg)
     return np.radians(step_deg) / CYCLE_S
 
 
 def full_command_rad_s(body_rad_s: np.ndarray, robot: RobotSpec, cycle: int) -> np.ndarray:
     """Body speeds (N, B) -> speeds (N, J) for all effectors in message order, with the
     head keep-alive (he1 = +-0.01 rad/s alternating with ``cycle``, he2 = 0)."""
-    n = body_rad_s.shape[0]
-    names = robot.joint_names
-    out = np.zeros((n, len(names)))
-    head = [names.index(h) for h in robot.head_joints]
-    body = [i for i in range(len(names)) if i not in head]
-    out[:, body] = body_rad_s
-    out[:, head[0]] = HEAD_KEEPALIVE_RAD_S if cycle % 2 == 0 else -HEAD_KEEPALIVE_RAD_S
+    t = joint_tables(robot)
+    out = np.zeros((body_rad_s.shape[0], t.n_joints))
+    out[:, t.body_index] = body_rad_s
+    out[:, t.head_index[0]] = HEAD_KEEPALIVE_RAD_S if cycle % 2 == 0 else -HEAD_KEEPALIVE_RAD_S
     return out
 
 
@@ -72,8 +114,9 @@ class TargetHold:
 
     def __init__(self, robot: RobotSpec, n: int, k: float = DEFAULT_K, hold_cycles: int = 3) -> None:
         self.robot, self.k, self.hold_cycles = robot, k, hold_cycles
-        self._head = [robot.joint_names.index(h) for h in robot.head_joints]
-        self._body = [i for i in range(len(robot.joint_names)) if i not in self._head]
+        tables = joint_tables(robot)
+        self._head = list(tables.head_index)
+        self._body = tables.body_index
         self.targets_deg = np.zeros((n, len(self._body)))
         self.has_targets = np.zeros(n, bool)
         self.age = np.zeros(n, np.int64)

@@ -185,46 +185,93 @@ class PerceptionBatch:
 
     @classmethod
     def from_perceptions(cls, perceptions: list[Perception], robot: RobotSpec) -> "PerceptionBatch":
-        """Stack parsed messages; anything the messages lack stays zero / False."""
-        b = cls.zeros(len(perceptions), robot)
-        sensors = robot.force_sensors
+        """Stack parsed messages; anything the messages lack stays zero / False.
+
+        All sanitised float fields of one message are gathered in one Python row and
+        converted with a single ``np.array`` call (the per-element numpy stores of a
+        field-by-field fill cost more than the whole conversion at N=1)."""
+        n = len(perceptions)
+        if n == 0:
+            return cls.zeros(0, robot)
+        names, sensors = robot.joint_names, robot.force_sensors
+        n_j, n_s, n_lm = len(names), len(sensors), len(LANDMARK_NAMES)
+        zero3 = (0.0, 0.0, 0.0)
+        time_s, game_time_s, play_mode, vision, ball_seen, line_count = [], [], [], [], [], []
+        contact, seen, rows = [], [], []
+        line_pol = np.zeros((n, MAX_LINES, 2, 3))
+        lines_finite = True
         for i, p in enumerate(perceptions):
-            b.time_s[i] = p.time_s
-            if p.game_state is not None:
-                b.game_time_s[i] = p.game_state.game_time_s
-                b.play_mode[i] = PLAY_MODES.index(p.game_state.play_mode) if p.game_state.play_mode in PLAY_MODES else -1
-            if p.gyro_dps is not None:
-                b.gyro_dps[i] = p.gyro_dps
-            if p.acc_mps2 is not None:
-                b.acc_mps2[i] = p.acc_mps2
-            for k, name in enumerate(robot.joint_names):
-                v = p.joints_deg.get(name)
-                if v is not None:
-                    b.joint_deg[i, k] = v
-            for k, name in enumerate(sensors):
-                fr = p.forces.get(name)
-                if fr is not None:
-                    b.force_contact[i, k] = True
-                    b.force_c_m[i, k] = fr.c_m
-                    b.force_f_n[i, k] = fr.f_n
+            time_s.append(p.time_s)
+            gs = p.game_state
+            if gs is None:
+                game_time_s.append(0.0)
+                play_mode.append(-1)
+            else:
+                game_time_s.append(gs.game_time_s)
+                play_mode.append(PLAY_MODES.index(gs.play_mode) if gs.play_mode in PLAY_MODES else -1)
+            row: list[float] = []
+            ext = row.extend
+            ext(zero3 if p.gyro_dps is None else p.gyro_dps)
+            ext(zero3 if p.acc_mps2 is None else p.acc_mps2)
+            jd = p.joints_deg
+            ext([0.0 if (a := jd.get(name)) is None else a for name in names])
+            fs, cs, fn = p.forces, [], []
+            for name in sensors:
+                fr = fs.get(name)
+                contact.append(fr is not None)
+                if fr is None:
+                    cs.extend(zero3)
+                    fn.extend(zero3)
+                else:
+                    cs.extend(fr.c_m)
+                    fn.extend(fr.f_n)
+            ext(cs)
+            ext(fn)
             v = p.vision
-            if v is not None:
-                b.vision[i] = True
-                for k, name in enumerate(LANDMARK_NAMES):
-                    pol = v.objects.get(name)
-                    if pol is not None:
-                        b.landmark_seen[i, k] = True
-                        b.landmark_pol[i, k] = pol
-                if v.ball is not None:
-                    b.ball_seen[i] = True
-                    b.ball_pol[i] = v.ball
+            if v is None:
+                vision.append(False)
+                seen.extend([False] * n_lm)
+                ext([0.0] * (3 * n_lm + 3))
+                ball_seen.append(False)
+                line_count.append(0)
+            else:
+                vision.append(True)
+                objs = v.objects
+                for name in LANDMARK_NAMES:
+                    pol = objs.get(name)
+                    seen.append(pol is not None)
+                    ext(zero3 if pol is None else pol)
+                ball = v.ball
+                ball_seen.append(ball is not None)
+                ext(zero3 if ball is None else ball)
                 n_lines = min(len(v.lines), MAX_LINES)
-                b.line_count[i] = n_lines
-                for k in range(n_lines):
-                    b.line_pol[i, k] = v.lines[k]
+                line_count.append(n_lines)
+                if n_lines:
+                    line_pol[i, :n_lines] = v.lines[:n_lines]
+                    lines_finite = False  # checked below
+            rows.append(row)
+        width = 6 + n_j + 6 * n_s + 3 * n_lm + 3
+        if any(len(r) != width for r in rows):
+            raise ValueError("a perception vector has the wrong length")
+        block = np.array(rows, np.float64)
         # nan in a message must not poison the estimates: treat as missing
-        for name in ("gyro_dps", "acc_mps2", "joint_deg", "force_c_m", "force_f_n", "landmark_pol", "ball_pol", "line_pol"):
-            a = getattr(b, name)
-            if not np.isfinite(a).all():
-                np.nan_to_num(a, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-        return b
+        if not np.isfinite(block).all():
+            np.nan_to_num(block, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+        if not lines_finite and not np.isfinite(line_pol).all():
+            np.nan_to_num(line_pol, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+
+        def cols(a: int, b: int, shape: tuple[int, ...]) -> np.ndarray:
+            out = block[:, a:b]
+            return (out if n == 1 else out.copy()).reshape((n,) + shape)  # n == 1: disjoint contiguous views
+
+        o_f = 6 + n_j
+        o_lm = o_f + 6 * n_s
+        return cls(
+            time_s=np.array(time_s, np.float64), game_time_s=np.array(game_time_s, np.float64),
+            play_mode=np.array(play_mode, np.int16), gyro_dps=cols(0, 3, (3,)), acc_mps2=cols(3, 6, (3,)),
+            joint_deg=cols(6, o_f, (n_j,)), force_contact=np.array(contact, bool).reshape(n, n_s),
+            force_c_m=cols(o_f, o_f + 3 * n_s, (n_s, 3)), force_f_n=cols(o_f + 3 * n_s, o_lm, (n_s, 3)),
+            vision=np.array(vision, bool), landmark_seen=np.array(seen, bool).reshape(n, n_lm),
+            landmark_pol=cols(o_lm, o_lm + 3 * n_lm, (n_lm, 3)), ball_seen=np.array(ball_seen, bool),
+            ball_pol=cols(o_lm + 3 * n_lm, width, (3,)), line_count=np.array(line_count, np.int16), line_pol=line_pol,
+        )

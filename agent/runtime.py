@@ -12,6 +12,7 @@ a ``RunSummary`` computed from the world model's own estimates (never server che
 from __future__ import annotations
 
 import dataclasses
+import gc
 import logging
 import math
 import time
@@ -37,6 +38,19 @@ log = logging.getLogger(__name__)
 #: Positions for the travelled distance are sampled this often (vision noise would
 #: inflate a per-cycle path length).
 DISTANCE_SAMPLE_S = 0.5
+
+
+def freeze_startup_heap() -> int:
+    """Collect once and move every object alive after start-up (modules, models, the world
+    model's constants) into the collector's permanent generation (``gc.freeze``), so the
+    cyclic collections that the per-cycle allocations trigger no longer traverse them: a
+    full collection then scans only what the control loop itself created. Behaviour is
+    unchanged (automatic collection stays on); returns the number of frozen objects."""
+    gc.collect()
+    gc.freeze()
+    frozen = gc.get_freeze_count()
+    log.debug("gc: %d start-up objects frozen", frozen)
+    return frozen
 
 
 def _protocol():
@@ -284,6 +298,7 @@ def run(conn: AgentConnection, loop: ControlLoop, *, seconds: float | None, firs
     done_since: float | None = None
     pending = [first_message] if first_message else []
     reason = "time"
+    freeze_startup_heap()  # the loop is built and the model loaded: keep gc pauses short
     while True:
         messages = pending or (conn.receive_latest() if not conn.sync else [conn.receive()])
         pending = []

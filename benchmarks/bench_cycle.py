@@ -6,7 +6,10 @@ included). The policy is ``models/sprint_type0.onnx`` when it exists, else a ran
 exported with torch (or written with onnx.helper when torch is missing) into a temp dir.
 Inference runs every cycle here (the runtime runs it every 3rd), which bounds the worst case.
 
-    .venv/bin/python benchmarks/bench_cycle.py [--repeat 3] [--no-busy]
+    .venv/bin/python benchmarks/bench_cycle.py [--repeat 3] [--no-busy] [--pin] [--no-gc-freeze]
+
+The machine's 1-minute load average is reported: other processes compete for the two
+cores too, and the tail (p99) mostly measures that competition.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from agent.policy.metadata import PolicyMetadata  # noqa: E402
 from agent.policy.onnx_policy import load_policy, write_random_policy  # noqa: E402
 from agent.perception import PerceptionBatch  # noqa: E402
 from agent.robot import nao  # noqa: E402
-from agent.runtime import _protocol  # noqa: E402
+from agent.runtime import _protocol, freeze_startup_heap  # noqa: E402
 from agent.worldmodel import WorldModel  # noqa: E402
 
 OBS_DIM = 80
@@ -91,6 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-busy", action="store_true")
     ap.add_argument("--pin", action="store_true", help="pin the agent to core 0, the busy loop to core 1")
+    ap.add_argument("--no-gc-freeze", action="store_true", help="skip the runtime's gc.freeze() after start-up")
     args = ap.parse_args(argv)
     robot = nao(0)
     msgs = []
@@ -110,6 +114,8 @@ def main(argv=None) -> int:
                 os.sched_setaffinity(busy.pid, {1})
         if pin:
             os.sched_setaffinity(0, {0})
+        if not args.no_gc_freeze:  # as agent.runtime.run does before its loop
+            freeze_startup_heap()
         times_us, vision_us = [], []
         stages: dict[str, list[float]] = {k: [] for k in ("parse", "batch", "world_model", "observation", "inference", "command")}
         eff = robot.effector_names
@@ -148,7 +154,8 @@ def main(argv=None) -> int:
         "cycles": int(a.size), "median_us": round(float(np.median(a)), 1), "p99_us": round(float(np.percentile(a, 99)), 1),
         "max_us": round(float(a.max()), 1), "vision_cycles": int(v.size),
         "vision_median_us": round(float(np.median(v)), 1), "vision_p99_us": round(float(np.percentile(v, 99)), 1),
-        "target_p99_us": 1000.0, "busy_core": busy is not None, "policy": policy_src,
+        "target_p99_us": 1000.0, "busy_core": busy is not None, "gc_freeze": not args.no_gc_freeze,
+        "load_avg_1min": round(os.getloadavg()[0], 2), "policy": policy_src,
         "observation": "agent.observation" if real_obs else "stand-in (agent.observation not available)",
         "traces": "nao0_*.jsonl",
         "stages_p50_p99_us": {k: [round(float(np.median(v)), 1), round(float(np.percentile(v, 99)), 1)] for k, v in stages.items()},

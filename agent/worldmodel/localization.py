@@ -26,7 +26,10 @@ SIGMA_FIXED_M = 0.007  # calibration offset (+-0.005 per axis) and 0.01 rounding
 SIGMA_ANGLE_RAD = 0.14 * DEG  # between the horizontal (0.148) and vertical (0.1225) sigma
 LANDMARK_XYZ_M = np.array([LANDMARKS[n] for n in LANDMARK_NAMES], float)
 _I3 = np.eye(3)
+_DIAG = np.arange(3)
 _I6 = np.eye(6)
+_VEE_ROW = np.array([1, 2, 0])
+_VEE_COL = np.array([2, 0, 1])
 
 
 @dataclass(frozen=True)
@@ -41,16 +44,19 @@ class VisualFix:
     yaw_sigma_rad: np.ndarray  # (N,)
 
 
-def polar_to_head(pol: np.ndarray) -> np.ndarray:
-    """(..., 3) polar (d m, h deg + left, v deg + up) -> head-frame vectors (x right, y fwd, z up)."""
+def polar_to_head(pol: np.ndarray, homogeneous: bool = False) -> np.ndarray:
+    """(..., 3) polar (d m, h deg + left, v deg + up) -> head-frame vectors (x right, y fwd, z up);
+    ``homogeneous`` appends a 1 (shape (..., 4))."""
     d = pol[..., 0]
     ang = np.radians(pol[..., 1:])
     c, s = np.cos(ang), np.sin(ang)
     cv = d * c[..., 1]
-    out = np.empty(pol.shape)
+    out = np.empty(pol.shape[:-1] + (4 if homogeneous else 3,))
     out[..., 0] = -cv * s[..., 0]
     out[..., 1] = cv * c[..., 0]
     out[..., 2] = d * s[..., 1]
+    if homogeneous:
+        out[..., 3] = 1.0
     return out
 
 
@@ -58,6 +64,18 @@ def landmark_vectors(pol: np.ndarray, torso_rot: np.ndarray, head_centre_m: np.n
     """Landmark vectors (N, K, 3) from the torso centre in world-aligned axes."""
     in_torso = polar_to_head(pol) @ head_rot.swapaxes(-1, -2) + head_centre_m[:, None, :]
     return in_torso @ torso_rot.swapaxes(-1, -2)
+
+
+def landmark_vectors_from_transform(pol: np.ndarray, torso_rot: np.ndarray, head_to_torso: np.ndarray) -> np.ndarray:
+    """``landmark_vectors`` with the head pose as one (N, 4, 4) transform (``HeadGeometry.transform``)."""
+    world = torso_rot @ head_to_torso[:, :3, :]  # (N, 3, 4): head frame -> world-aligned, torso origin
+    return polar_to_head(pol, homogeneous=True) @ world.swapaxes(-1, -2)
+
+
+def _vee_antisym(m: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) -> (N, 3): the vector a with a_x = m12 - m21, a_y = m20 - m02, a_z = m01 - m10."""
+    d = m - m.swapaxes(-1, -2)
+    return d[:, _VEE_ROW, _VEE_COL]
 
 
 def solve_fix(
@@ -75,72 +93,89 @@ def solve_fix(
     and on the planar position (2 m when valid; 5 cm with a single landmark, where the
     position is not observable). ``landmark_xyz_m`` (K, 3) are the landmark positions in the
     wanted frame (world for the left team; x, y negated for the right team's frame).
+
+    The normal equations are summed in closed form: with ``J_k = [skew(v_k), -I]`` and
+    ``W_k = w_perp I + (w_par - w_perp) n_k n_k^T`` (``n_k = v_k / |v_k|``, so
+    ``skew(v_k) n_k = 0``), ``sum J^T W J = [[sum w_perp (|v|^2 I - v v^T), skew(sum w_perp v)],
+    [skew(sum w_perp v)^T, sum W_k]]`` and ``sum J^T W e = [sum (W e) x v, -sum W e]``.
     """
     n = seen.shape[0]
     m = seen.astype(float)
     count = seen.sum(axis=1)
     lm_xy = landmark_xyz_m[:, :2]
     uxy = u[..., :2]
-    rho = np.sqrt(np.einsum("nki,nki->nk", uxy, uxy))
-    beta = np.arctan2(uxy[..., 1], uxy[..., 0])
+    rho = np.sqrt((uxy * uxy).sum(axis=-1))
     # --- initial guess: weighted 2-D Procrustes (>= 2) else bearing from the prior position
     wp = m / np.maximum(rho, 0.1) ** 2
     wsum = np.maximum(wp.sum(axis=1), 1e-12)
-    pc = np.einsum("nk,ki->ni", wp, lm_xy) / wsum[:, None]
-    uc = np.einsum("nk,nki->ni", wp, uxy) / wsum[:, None]
+    pc = (wp @ lm_xy) / wsum[:, None]
+    uc = (wp[:, None, :] @ uxy)[:, 0] / wsum[:, None]
     du, dp = uxy - uc[:, None], lm_xy[None] - pc[:, None]
-    cross = np.einsum("nk,nk->n", wp, du[..., 0] * dp[..., 1] - du[..., 1] * dp[..., 0])
-    dot = np.einsum("nk,nk->n", wp, du[..., 0] * dp[..., 0] + du[..., 1] * dp[..., 1])
-    yaw0 = np.arctan2(cross, dot)
+    cc = (du * wp[..., None]).swapaxes(-1, -2) @ dp  # (N, 2, 2) weighted cross-covariance
+    yaw0 = np.arctan2(cc[:, 0, 1] - cc[:, 1, 0], cc[:, 0, 0] + cc[:, 1, 1])
     c, s = np.cos(yaw0), np.sin(yaw0)
     t_xy = pc - np.stack([c * uc[:, 0] - s * uc[:, 1], s * uc[:, 0] + c * uc[:, 1]], -1)
     single = count == 1
     if single.any():
         k = np.argmax(seen, axis=1)
+        rows = np.arange(n)
         d_p = lm_xy[k] - prior_xy_m
-        d1 = np.arctan2(d_p[:, 1], d_p[:, 0]) - beta[np.arange(n), k]
+        d1 = np.arctan2(d_p[:, 1], d_p[:, 0]) - np.arctan2(uxy[rows, k, 1], uxy[rows, k, 0])
         yaw0 = np.where(single, d1, yaw0)
         t_xy = np.where(single[:, None], prior_xy_m, t_xy)
-    w_xy = np.where(single, 1.0 / 0.05**2, np.where(prior_valid, 1.0 / 2.0**2, 0.0))
+    # masks times finite constants: the same values as nested np.where, fewer calls
+    w_xy = single * (1.0 / 0.05**2) + (prior_valid & ~single) * (1.0 / 2.0**2)
     prior_xy = np.where(prior_valid[:, None] | single[:, None], prior_xy_m, t_xy)
     w_z = 1.0 / 0.05**2
     w_tilt = 1.0 / tilt_sigma_rad**2
-    # Gauss-Newton on the rotation correction theta (world frame) and T; J_k = [skew(v_k), -I]
+    # state x = (theta, T); prior: diagonal weights (H) and gradient weights / means (g)
     rot = rot_z(yaw0)
-    theta = np.zeros((n, 3))
-    theta[:, 2] = yaw0
-    t = np.concatenate([t_xy, prior_z_m[:, None]], axis=1)
-    prior_diag = np.zeros((n, 6))
-    prior_diag[:, :2] = w_tilt
+    x = np.empty((n, 6))
+    x[:, :2] = 0.0
+    x[:, 2] = yaw0
+    x[:, 3:5] = t_xy
+    x[:, 5] = prior_z_m
+    g_w = np.empty((n, 6))
+    g_w[:, :2] = w_tilt
+    g_w[:, 2] = 0.0
+    g_w[:, 3:5] = w_xy[:, None]
+    g_w[:, 5] = w_z
+    x_prior = np.zeros((n, 6))
+    x_prior[:, 3:5] = prior_xy
+    x_prior[:, 5] = prior_z_m
+    prior_diag = g_w.copy()
     prior_diag[:, 2] = 1e-9
-    prior_diag[:, 3:5] = (w_xy + 1e-9)[:, None]
-    prior_diag[:, 5] = w_z
+    prior_diag[:, 3:5] += 1e-9
     prior_h = prior_diag[:, :, None] * _I6
-    jac = np.zeros((n, u.shape[1], 3, 6))
-    jac[..., 3:] = -_I3
     for _ in range(iterations):
         v = u @ rot.swapaxes(-1, -2)  # (N, K, 3)
-        e0 = landmark_xyz_m - t[:, None, :] - v
+        e0 = landmark_xyz_m - x[:, None, 3:] - v
         r = np.sqrt((v * v).sum(axis=-1))
         nv = v / np.maximum(r, 1e-6)[..., None]
         w_perp = m / (SIGMA_ANGLE_RAD * r + SIGMA_FIXED_M) ** 2
-        w_par = m / (SIGMA_RANGE_REL * r + SIGMA_FIXED_M) ** 2
-        w = w_perp[..., None, None] * _I3 + (w_par - w_perp)[..., None, None] * (nv[..., :, None] * nv[..., None, :])
-        jac[..., :3] = skew(v)
-        jtw = jac.swapaxes(-1, -2) @ w  # (N, K, 6, 3)
-        h = (jtw @ jac).sum(axis=1) + prior_h
-        g = (jtw @ e0[..., None]).sum(axis=1)[..., 0]
-        g[:, :2] += w_tilt * theta[:, :2]
-        g[:, 3:5] += w_xy[:, None] * (t[:, :2] - prior_xy)
-        g[:, 5] += w_z * (t[:, 2] - prior_z_m)
-        step = -np.linalg.solve(h, g[..., None])[..., 0]
+        dw = m / (SIGMA_RANGE_REL * r + SIGMA_FIXED_M) ** 2 - w_perp
+        vw = v * w_perp[..., None]
+        ndw = nv * dw[..., None]
+        vt_w_v = vw.swapaxes(-1, -2) @ v  # (N, 3, 3) sum w_perp v v^T
+        we = e0 * w_perp[..., None] + ndw * (nv * e0).sum(axis=-1)[..., None]  # W_k e_k
+        h = np.empty((n, 6, 6))
+        diag = vt_w_v[:, _DIAG, _DIAG].sum(axis=-1)  # sum w_perp |v|^2 (the trace)
+        h[:, :3, :3] = diag[:, None, None] * _I3 - vt_w_v
+        h[:, :3, 3:] = skew(vw.sum(axis=1))
+        h[:, 3:, :3] = h[:, :3, 3:].swapaxes(-1, -2)
+        h[:, 3:, 3:] = ndw.swapaxes(-1, -2) @ nv + w_perp.sum(axis=1)[:, None, None] * _I3
+        h += prior_h
+        g = np.empty((n, 6))
+        g[:, :3] = _vee_antisym(we.swapaxes(-1, -2) @ v)  # sum (W e) x v
+        g[:, 3:] = -we.sum(axis=1)
+        g += g_w * (x - x_prior)
+        cov = np.linalg.inv(h)
+        step = -(cov @ g[..., None])[..., 0]
         rot = exp_so3(step[:, :3]) @ rot
-        theta = theta + step[:, :3]
-        t = t + step[:, 3:]
-    cov = np.linalg.inv(h)
+        x = x + step
     none = count == 0
     pos_sigma = np.where(none | single, np.inf, np.sqrt(np.maximum(cov[:, 3, 3] + cov[:, 4, 4], 0.0)))
     yaw_sigma = np.where(none, np.inf, np.sqrt(np.maximum(cov[:, 2, 2], 0.0)))
     rot = np.where(none[:, None, None], _I3, rot)
-    theta = np.where(none[:, None], 0.0, theta)
-    return VisualFix(count, rot, theta, np.where(none[:, None], 0.0, t), pos_sigma, yaw_sigma)
+    x = np.where(none[:, None], 0.0, x)
+    return VisualFix(count, rot, x[:, :3], x[:, 3:], pos_sigma, yaw_sigma)

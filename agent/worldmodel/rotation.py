@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 _I3 = np.eye(3)
+_I4 = np.eye(4)
 
 
 # skew(v) = v @ _SKEW_BASIS reshaped: one matmul instead of a stack of 9 entries
@@ -27,13 +28,48 @@ def axis_angle_matrices(k: np.ndarray, k2: np.ndarray, angle_rad: np.ndarray) ->
     return _I3 + s * k + c * k2
 
 
+def _sinc_rad(x: np.ndarray) -> np.ndarray:
+    """sin(x)/x with the limit 1 at 0 (``np.sinc(x / pi)`` without its Python overhead)."""
+    zero = x == 0.0
+    return np.sin(x) / (x + zero) + zero
+
+
 def exp_so3(w_rad: np.ndarray) -> np.ndarray:
     """Rotation vectors (N, 3) -> rotation matrices (N, 3, 3) (Rodrigues, sinc form)."""
     theta = np.sqrt((w_rad * w_rad).sum(axis=-1))
-    a = np.sinc(theta / np.pi)[:, None, None]  # sin(t)/t
-    b = 0.5 * np.sinc(theta / (2.0 * np.pi))[:, None, None] ** 2  # (1 - cos t)/t^2
+    a = _sinc_rad(theta)[:, None, None]  # sin(t)/t
+    h = _sinc_rad(0.5 * theta)
+    b = (0.5 * h * h)[:, None, None]  # (1 - cos t)/t^2
     w = skew(w_rad)
     return _I3 + a * w + b * (w @ w)
+
+
+def homogeneous_rodrigues(kh: np.ndarray, k2h: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
+    """4x4 transforms ``x -> a + Rot(axis, q)(x - a)`` of hinges about anchors ``a``.
+
+    ``kh = [[K, -K a], [0, 0]]`` and ``k2h = [[K^2, -K^2 a], [0, 0]]`` (K = skew(axis)) are
+    precomputed per hinge (shape (..., 4, 4)); angles (...,) broadcast against their batch axes."""
+    s = np.sin(angle_rad)[..., None, None]
+    c = (1.0 - np.cos(angle_rad))[..., None, None]
+    return _I4 + s * kh + c * k2h
+
+
+def hinge_matrices(k: np.ndarray, anchor_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(kh, k2h) of ``homogeneous_rodrigues`` from skew axes (..., 3, 3) and anchors (..., 3)."""
+    k2 = k @ k
+    kh = np.zeros(k.shape[:-2] + (4, 4))
+    k2h = np.zeros(k.shape[:-2] + (4, 4))
+    kh[..., :3, :3], kh[..., :3, 3] = k, -(k @ anchor_m[..., None])[..., 0]
+    k2h[..., :3, :3], k2h[..., :3, 3] = k2, -(k2 @ anchor_m[..., None])[..., 0]
+    return kh, k2h
+
+
+def chain_product(t: np.ndarray) -> np.ndarray:
+    """Ordered product ``t[..., 0, :, :] @ t[..., 1, :, :] @ ...`` over axis -3 in log2(L) matmuls
+    (L must be a power of two; pad with identities)."""
+    while t.shape[-3] > 1:
+        t = t[..., 0::2, :, :] @ t[..., 1::2, :, :]
+    return t[..., 0, :, :]
 
 
 def log_so3(r: np.ndarray) -> np.ndarray:

@@ -47,7 +47,6 @@ class LegKinematicsZ:
         self._soles = SoleGeometry.from_robot(robot)
 
     def predict(self, features: ZFeatures) -> np.ndarray:
-        corners = self._soles.corners_in_torso(features.joint_deg)  # (N, B, 4, 3)
         up = features.torso_rot[:, 2, :]  # world z in torso coords
-        heights = np.einsum("nbki,ni->nbk", corners, up)
+        heights = self._soles.corner_heights(features.joint_deg, up)  # (N, B, 4)
         return -heights.reshape(heights.shape[0], -1).min(axis=1)
