@@ -1,0 +1,118 @@
+"""``agent-eval``: the paper's test protocols (§3.5, §4) -> JSON result and PNG figures.
+
+    agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --json --plots out/
+    agent-eval stop --sprint-model M1 --stop-model M2 --episodes-per-extent 100 --extents 0.42:1.80:0.06
+    agent-eval sprint --model M --episodes 3 --host 127.0.0.1 --port 3100 --monitor-port 3200
+
+Without ``--host`` the embedded simulator runs the episodes (batched, ``--workers``
+processes); with it, a SimSpark server does, one episode after the other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+from typing import Any, Sequence
+
+log = logging.getLogger("evaluation.cli")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="agent-eval", description="Evaluate sprint/stop policies with the paper's protocols.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    def common(s: argparse.ArgumentParser) -> None:
+        s.add_argument("--json", action="store_true", help="print the result as one JSON object")
+        s.add_argument("--out", type=Path, default=None, help="also write the JSON result to this file")
+        s.add_argument("--plots", type=Path, default=None, help="write PNG figures into this directory")
+        s.add_argument("--workers", type=int, default=2, help="worker processes (embedded simulator)")
+        s.add_argument("--batch", type=int, default=50, help="robots simulated together per batch")
+        s.add_argument("--seed", type=int, default=0)
+        s.add_argument("--nice", type=int, default=0, help="niceness increment of the workers")
+        s.add_argument("--no-progress", action="store_true")
+        s.add_argument("--host", default=None, help="SimSpark server (default: embedded simulator)")
+        s.add_argument("--port", type=int, default=3100, help="server agent port")
+        s.add_argument("--monitor-port", type=int, default=3200, help="server monitor (trainer) port")
+
+    s = sub.add_parser("sprint", help="falls, Fig. 3, magmaChallenge speed, 28 m speed, heading, flight, Fig. 4a")
+    s.add_argument("--model", type=Path, required=True)
+    s.add_argument("--episodes", type=int, default=1000)
+    s.add_argument("--magma-episodes", type=int, default=None, help="magmaChallenge runs (default: --episodes)")
+    s.add_argument("--max-time-s", type=float, default=20.0, help="time limit of a 28 m episode")
+    common(s)
+    t = sub.add_parser("stop", help="Fig. 5 sweep over running extents")
+    t.add_argument("--sprint-model", type=Path, required=True)
+    t.add_argument("--stop-model", type=Path, required=True)
+    t.add_argument("--episodes-per-extent", type=int, default=100)
+    t.add_argument("--extents", default="0.42:1.80:0.06", help="a:b:step (inclusive) or a,b,c (s)")
+    common(t)
+    return p
+
+
+def _run(args: argparse.Namespace) -> dict[str, Any]:
+    from evaluation import evaluate as E
+
+    progress = not args.no_progress
+    if args.host is not None:
+        from evaluation import external as X
+
+        if args.cmd == "sprint":
+            return X.evaluate_sprint_external(str(args.model), args.host, args.port, args.monitor_port,
+                                              episodes=args.episodes, magma_episodes=args.magma_episodes,
+                                              max_time_s=args.max_time_s, progress=progress)
+        return X.evaluate_stop_external(str(args.sprint_model), str(args.stop_model), args.host, args.port,
+                                        args.monitor_port, E.parse_extents(args.extents), args.episodes_per_extent,
+                                        progress=progress)
+    if args.cmd == "sprint":
+        return E.evaluate_sprint(str(args.model), args.episodes, args.workers, args.batch, args.seed, args.max_time_s,
+                                 args.magma_episodes, progress, args.nice)
+    return E.evaluate_stop(str(args.sprint_model), str(args.stop_model), E.parse_extents(args.extents),
+                           args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice)
+
+
+def _brief(result: dict[str, Any], cmd: str) -> str:
+    if cmd == "sprint":
+        keys = ("episodes", "falls", "magma_speed_mps", "magma_speed_sd_mps", "speed_28m_mps", "heading_dev_mean_deg",
+                "heading_dev_sd_deg", "flight_fraction", "wall_time_s")
+        return "\n".join(f"{k:>22}: {result.get(k)}" for k in keys)
+    lines = [f"episodes {result['episodes']}  falls {result['falls']}  successes {result['successes']}",
+             "extent_s  max_speed_mps  stop_distance_m  rotation_deg  falls"]
+    for r in result["extents"]:
+        lines.append(f"{r['extent_s']:8.2f}  {_g(r['max_speed_mps']):>13}  {_g(r['stop_distance_m']):>15}  "
+                     f"{_g(r['rotation_deg']):>12}  {r['falls']}")
+    return "\n".join(lines)
+
+
+def _g(v: Any) -> str:
+    return "-" if v is None else f"{v:.4g}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    from agent.policy.metadata import ModelError
+    from evaluation.evaluate import json_safe
+
+    try:
+        result = json_safe(_run(args))
+    except (ModelError, FileNotFoundError, ConnectionError, ValueError) as e:
+        log.error("%s", e)
+        return 1
+    if args.plots is not None:
+        from evaluation import plots
+
+        paths = plots.plot_sprint(result, args.plots) if args.cmd == "sprint" else plots.plot_stop(result, args.plots)
+        for p in paths:
+            log.info("wrote %s", p)
+    text = json.dumps(result, sort_keys=True)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+    print(text if args.json else _brief(result, args.cmd))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

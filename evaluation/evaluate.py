@@ -1,0 +1,98 @@
+"""The test protocols on the embedded simulator: ``evaluate_sprint`` and ``evaluate_stop``.
+
+Both split the episodes into batches (one batched env each), run them on ``workers``
+processes and aggregate with ``evaluation.summary``. Results are plain dicts (JSON-ready
+after ``json_safe``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from evaluation import summary as S
+from evaluation.parallel import run_parallel, split_batches
+from evaluation.policy import load_batch_policy
+from evaluation.tasks import SprintTask, StopTask, run_task
+
+log = logging.getLogger(__name__)
+
+DEFAULT_BATCH = 50
+
+
+def parse_extents(spec: str) -> list[float]:
+    """``"a:b:step"`` (inclusive of b) or ``"a,b,c"`` -> running extents in s."""
+    if ":" in spec:
+        a, b, step = (float(v) for v in spec.split(":"))
+        n = int(math.floor((b - a) / step + 1e-6)) + 1
+        return [round(a + i * step, 6) for i in range(n)]
+    return [float(v) for v in spec.split(",") if v.strip()]
+
+
+def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0,
+                    max_time_s: float = 20.0, magma_episodes: int | None = None, progress: bool = True,
+                    niceness: int = 0) -> dict[str, Any]:
+    """Sprint protocols: ``episodes`` from (-14, 0) (Fig. 3/4a, 28 m, heading, flight) and
+    ``magma_episodes`` (default the same number) of the magmaChallenge run benchmark."""
+    meta = load_batch_policy(model, "sprint").metadata  # fail early, in this process
+    magma_n = episodes if magma_episodes is None else magma_episodes
+    tasks: list[SprintTask] = []
+    for j, n in enumerate(split_batches(episodes, batch)):
+        tasks.append(SprintTask(str(model), "paper", n, seed + 1000 * j, max_time_s, want_trace=(j == 0)))
+    for j, n in enumerate(split_batches(magma_n, batch)):
+        tasks.append(SprintTask(str(model), "magma", n, seed + 500_000 + 1000 * j))
+    tasks.sort(key=lambda t: -t.n)
+    t0 = time.time()
+    paper, magma, trace = [], [], None
+    for out in run_parallel(run_task, tasks, workers, progress, niceness):
+        task = out["task"]
+        (paper if task.kind == "paper" else magma).extend(out["episodes"])
+        if out["trace"] is not None:
+            trace = out["trace"]
+    result = S.sprint_summary(paper, magma, S.start_lines_m())
+    result.update({"model": str(model), "robot_type": meta.robot_type, "orientation_bias_deg": meta.orientation_bias_deg,
+                   "simulator": "embedded", "trace": trace, "wall_time_s": round(time.time() - t0, 1), "seed": seed})
+    return result
+
+
+def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], episodes_per_extent: int = 100,
+                  workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0, progress: bool = True,
+                  niceness: int = 0) -> dict[str, Any]:
+    """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent."""
+    load_batch_policy(sprint_model, "sprint")
+    meta = load_batch_policy(stop_model, "stop").metadata
+    tasks = []
+    for i, e in enumerate(extents_s):
+        for j, n in enumerate(split_batches(episodes_per_extent, batch)):
+            tasks.append(StopTask(str(sprint_model), str(stop_model), float(e), n, seed + 100_000 * i + 1000 * j))
+    t0 = time.time()
+    per: dict[float, list[dict[str, Any]]] = {float(e): [] for e in extents_s}
+    for out in run_parallel(run_task, tasks, workers, progress, niceness):
+        per[out["task"].extent_s].extend(out["episodes"])
+    rows = [S.stop_extent_summary(e, per[float(e)]) for e in extents_s]
+    result = S.stop_summary(rows)
+    result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
+                   "simulator": "embedded", "wall_time_s": round(time.time() - t0, 1), "seed": seed})
+    return result
+
+
+def json_safe(obj: Any) -> Any:
+    """NaN/inf -> None, numpy scalars/arrays -> Python, recursively."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj

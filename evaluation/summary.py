@@ -1,0 +1,162 @@
+"""Per-episode metrics and their aggregation into the JSON result (paper §4, Figs. 3-5).
+
+Per-episode functions turn an ``Episode``-like object (attributes ``t_s``, ``xyz_m``,
+``up_z``, ``yaw_deg``, ``feet_contact``, ``fell``, ``end_reason``, ``handover``,
+``success``) into small dicts of floats (cheap to send between processes); the
+aggregators combine many of them. Only the functions of ``evaluation.metrics`` compute.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from evaluation import metrics as M
+
+#: Fig. 3 starting lines: every 0.5 m from the start.
+LINE_STEP_M = 0.5
+#: The paper's sprint distance (-14 -> 14).
+SPRINT_DISTANCE_M = 28.0
+
+
+def start_lines_m(distance_m: float = SPRINT_DISTANCE_M, step_m: float = LINE_STEP_M) -> np.ndarray:
+    """0, 0.5, ... up to (not including) ``distance_m`` (the finish line itself has no 'after')."""
+    return np.arange(0.0, distance_m - 1e-9, step_m)
+
+
+def _window_steps(t_s: np.ndarray, window_s: float = 0.06) -> int:
+    dt = float(np.median(np.diff(t_s))) if t_s.size > 1 else 0.02
+    return max(1, int(round(window_s / dt)))
+
+
+def paper_episode_metrics(ep: Any, lines_m: np.ndarray) -> dict[str, Any]:
+    """Sprint from (-14, 0): Fig. 3 speeds, 28 m speed, heading, flight fraction."""
+    t, x = ep.t_s, ep.xyz_m[:, 0]
+    finished = ep.end_reason == "finish"
+    return {
+        "fell": bool(ep.fell),
+        "finished": finished,
+        "duration_s": float(t[-1] - t[0]),
+        "distance_x_m": float(x[-1] - x[0]),
+        "line_speeds_mps": M.start_line_speeds(t, x, lines_m),
+        "speed_28m_mps": float((x[-1] - x[0]) / (t[-1] - t[0])) if finished else float("nan"),
+        "heading_dev_deg": M.heading_deviation_deg(ep.yaw_deg),
+        "travel_dir_deg": M.travel_direction_deg(ep.xyz_m) if x[-1] - x[0] > 0.5 else float("nan"),
+        "flight_fraction": M.flight_fraction(ep.feet_contact),
+    }
+
+
+def magma_episode_metrics(ep: Any) -> dict[str, Any]:
+    """Sprint from (-13.5, 0), scored like the magmaChallenge run benchmark."""
+    fallen = M.is_fallen(ep.xyz_m[:, 2], ep.up_z)
+    r = M.magma_speed(ep.t_s, ep.xyz_m[:, 0], fallen)
+    return {"fell": r.fell, "magma_speed_mps": r.speed_mps, "start_time_s": r.start_time_s,
+            "run_time_s": r.run_time_s, "complete": r.complete}
+
+
+def stop_episode_metrics(ep: Any) -> dict[str, Any]:
+    """Fig. 5: max speed before the hand-over, stopping distance and rotation after it."""
+    h = int(ep.handover)
+    t, x = ep.t_s, ep.xyz_m[:, 0]
+    run_t, run_x = t[: h + 1], x[: h + 1]
+    stop = slice(h, None)
+    has_stop = ep.t_s.size - h > 1
+    return {
+        "fell": bool(ep.fell),
+        "success": bool(ep.success),
+        "early_handover": bool(getattr(ep, "early_handover", False)),
+        "max_speed_mps": M.max_speed_mps(run_t, run_x, _window_steps(t)),
+        "handover_speed_mps": float(M.instantaneous_speed(run_t, run_x, _window_steps(t))[-1]) if h >= 3 else float("nan"),
+        "stop_distance_m": M.stop_distance_m(ep.xyz_m[stop, :2]) if has_stop else float("nan"),
+        "stop_path_m": M.path_length_m(ep.xyz_m[stop, :2]) if has_stop else float("nan"),
+        "rotation_deg": M.absolute_rotation_deg(ep.yaw_deg[stop]) if has_stop else float("nan"),
+        "stop_time_s": float(t[-1] - t[h]) if has_stop else 0.0,
+    }
+
+
+def _stats(values: Sequence[float]) -> dict[str, float]:
+    v = np.asarray(values, float)
+    mean, sd = M.mean_sd(v)
+    fin = v[np.isfinite(v)]
+    return {"mean": mean, "sd": sd, "min": float(fin.min()) if fin.size else float("nan"),
+            "max": float(fin.max()) if fin.size else float("nan"), "n": int(fin.size)}
+
+
+def sprint_summary(paper: list[dict[str, Any]], magma: list[dict[str, Any]], lines_m: np.ndarray) -> dict[str, Any]:
+    """The sprint result. Fig. 3, 28 m speed and heading use the episodes that reached the finish."""
+    ok = [e for e in paper if e["finished"]]
+    lines = np.array([e["line_speeds_mps"] for e in ok]) if ok else np.full((0, lines_m.size), np.nan)
+    with np.errstate(all="ignore"):
+        fig3 = {
+            "line_m": lines_m.tolist(),
+            "mean_mps": _nan_list(np.nanmean(lines, axis=0) if ok else np.full(lines_m.size, np.nan)),
+            "min_mps": _nan_list(np.nanmin(lines, axis=0) if ok else np.full(lines_m.size, np.nan)),
+            "max_mps": _nan_list(np.nanmax(lines, axis=0) if ok else np.full(lines_m.size, np.nan)),
+        }
+    mg = _stats([e["magma_speed_mps"] for e in magma])
+    s28 = _stats([e["speed_28m_mps"] for e in ok])
+    hd = _stats([e["heading_dev_deg"] for e in ok])
+    ff = _stats([e["flight_fraction"] for e in ok])
+    td = _stats([e["travel_dir_deg"] for e in ok])
+    return {
+        "episodes": len(paper),
+        "falls": int(sum(e["fell"] for e in paper)),
+        "finished": len(ok),
+        "magma_episodes": len(magma),
+        "magma_falls": int(sum(e["fell"] for e in magma)),
+        "magma_incomplete": int(sum(not e["complete"] for e in magma)),
+        "magma_speed_mps": mg["mean"],
+        "magma_speed_sd_mps": mg["sd"],
+        "magma_speed_min_mps": mg["min"],
+        "magma_speed_max_mps": mg["max"],
+        "speed_28m_mps": s28["mean"],
+        "speed_28m_sd_mps": s28["sd"],
+        "speed_28m_min_mps": s28["min"],
+        "speed_28m_max_mps": s28["max"],
+        "heading_dev_mean_deg": hd["mean"],
+        "heading_dev_sd_deg": hd["sd"],
+        "travel_dir_mean_deg": td["mean"],
+        "flight_fraction": ff["mean"],
+        "flight_fraction_sd": ff["sd"],
+        "mean_distance_x_m": float(np.mean([e["distance_x_m"] for e in paper])) if paper else float("nan"),
+        "mean_duration_s": float(np.mean([e["duration_s"] for e in paper])) if paper else float("nan"),
+        "fig3": fig3,
+    }
+
+
+def stop_extent_summary(extent_s: float, eps: list[dict[str, Any]]) -> dict[str, Any]:
+    """One row of Fig. 5."""
+    row: dict[str, Any] = {"extent_s": round(float(extent_s), 4), "episodes": len(eps),
+                           "falls": int(sum(e["fell"] for e in eps)), "successes": int(sum(e["success"] for e in eps)),
+                           "early_handovers": int(sum(e.get("early_handover", False) for e in eps))}
+    for key in ("max_speed_mps", "stop_distance_m", "rotation_deg", "stop_path_m", "stop_time_s"):
+        s = _stats([e[key] for e in eps])
+        row[key] = s["mean"]
+        row[_sd_key(key)] = s["sd"]
+    return row
+
+
+def _sd_key(key: str) -> str:
+    """``max_speed_mps`` -> ``max_speed_sd_mps``, ``rotation_deg`` -> ``rotation_sd_deg``."""
+    stem, unit = key.rsplit("_", 1)
+    return f"{stem}_sd_{unit}"
+
+
+def stop_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    return {"episodes": int(sum(r["episodes"] for r in rows)), "falls": int(sum(r["falls"] for r in rows)),
+            "successes": int(sum(r["successes"] for r in rows)), "extents": rows}
+
+
+def episode_trace(ep: Any) -> dict[str, list[float]]:
+    """Fig. 4a of one episode: time, instantaneous speed (60 ms) and remaining average speed."""
+    t, x = ep.t_s, ep.xyz_m[:, 0]
+    return {"t_s": _nan_list(t), "x_m": _nan_list(x),
+            "instant_speed_mps": _nan_list(M.instantaneous_speed(t, x, _window_steps(t))),
+            "remaining_avg_speed_mps": _nan_list(M.remaining_average_speed(t, x)),
+            "both_feet_off": [bool(b) for b in ~np.asarray(ep.feet_contact, bool).any(axis=1)]}
+
+
+def _nan_list(a: np.ndarray) -> list[float | None]:
+    """JSON-friendly: NaN -> None, rounded to 6 decimals."""
+    return [None if not np.isfinite(v) else round(float(v), 6) for v in np.asarray(a, float)]

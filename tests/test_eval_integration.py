@@ -1,0 +1,105 @@
+"""agent-eval end to end: a real ONNX policy through the batched simulator, and the TCP path."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("onnx")
+
+from behaviors.keyframe import SPRINT_START_POSE  # noqa: E402
+from behaviors.learned import STOP_POSE  # noqa: E402
+from evaluation import metrics as M  # noqa: E402
+from evaluation.embedded import SprintProtocol, run_sprint_batch, run_stop_batch  # noqa: E402
+from evaluation.policy import load_batch_policy  # noqa: E402
+from evaluation.synthetic import policy_metadata, write_pose_policy  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    from agent.policy.onnx_policy import write_random_policy
+
+    d = tmp_path_factory.mktemp("models")
+    return {
+        "random": write_random_policy(d / "random_sprint.onnx", policy_metadata("sprint"), seed=3),
+        "hold": write_pose_policy(d / "hold_sprint.onnx", "sprint", SPRINT_START_POSE),
+        "stop": write_pose_policy(d / "hold_stop.onnx", "stop", STOP_POSE),
+    }
+
+
+def test_random_policy_episodes_end_by_the_fall_rule(models):
+    eps = run_sprint_batch(load_batch_policy(models["random"], "sprint"), 3, 0, SprintProtocol.paper(3.0))
+    assert len(eps) == 3
+    for e in eps:
+        assert e.t_s[0] == 0.0 and np.allclose(np.diff(e.t_s), 0.02)
+        assert e.xyz_m[0, 0] == pytest.approx(-14.0, abs=1e-6)
+        fallen = M.is_fallen(e.xyz_m[:, 2], e.up_z)
+        if e.fell:  # the episode ends at the first fallen sample
+            assert fallen[-1] and not fallen[:-1].any()
+        else:
+            assert e.t_s[-1] == pytest.approx(3.0) and not fallen.any()
+
+
+def test_standing_policy_runs_to_the_time_limit_and_scores_zero(models):
+    eps = run_sprint_batch(load_batch_policy(models["hold"], "sprint"), 2, 0, SprintProtocol.magma())
+    for e in eps:
+        assert not e.fell and e.end_reason == "time"
+        assert e.xyz_m[0, 0] == pytest.approx(-13.5, abs=1e-6)
+        r = M.magma_speed(e.t_s, e.xyz_m[:, 0], M.is_fallen(e.xyz_m[:, 2], e.up_z))
+        assert r.complete and r.speed_mps == 0.0 and r.start_time_s == pytest.approx(4.02)
+        # standing: on the ground except the first cycles (placed 2 mm above it)
+        assert not (~e.feet_contact[5:].any(axis=1)).any() and M.flight_fraction(e.feet_contact) < 0.01
+
+
+def test_stop_batch_hands_over_after_the_extent(models):
+    sprint, stop = load_batch_policy(models["hold"], "sprint"), load_batch_policy(models["stop"], "stop")
+    eps = run_stop_batch(sprint, stop, 2, 0, 0.42, time_limit_s=1.2)
+    for e in eps:
+        assert e.handover == 21  # 7 policy steps of 3 cycles
+        assert e.t_s[-1] - e.t_s[e.handover] == pytest.approx(1.2) or e.success or e.fell
+
+
+def test_cli_sprint_and_stop_json_and_plots(models, tmp_path, capsys):
+    from evaluation.cli import main
+
+    rc = main(["sprint", "--model", str(models["random"]), "--episodes", "2", "--magma-episodes", "2", "--workers", "1",
+               "--max-time-s", "2", "--json", "--plots", str(tmp_path), "--no-progress"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for key in ("episodes", "falls", "magma_speed_mps", "magma_speed_sd_mps", "speed_28m_mps", "heading_dev_mean_deg",
+                "heading_dev_sd_deg", "flight_fraction", "fig3", "trace"):
+        assert key in res
+    assert res["episodes"] == 2 and (tmp_path / "fig3_start_line_speed.png").is_file()
+    rc = main(["stop", "--sprint-model", str(models["hold"]), "--stop-model", str(models["stop"]), "--episodes-per-extent", "2",
+               "--extents", "0.42,0.48", "--workers", "1", "--json", "--plots", str(tmp_path), "--no-progress"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["episodes"] == 4 and [r["extent_s"] for r in res["extents"]] == [0.42, 0.48]
+    for key in ("max_speed_mps", "max_speed_sd_mps", "stop_distance_m", "stop_distance_sd_m", "rotation_deg", "rotation_sd_deg", "falls"):
+        assert key in res["extents"][0]
+    assert (tmp_path / "fig5_stop_sweep.png").is_file()
+
+
+def test_cli_rejects_a_stop_model_as_sprint(models, capsys):
+    from evaluation.cli import main
+
+    assert main(["sprint", "--model", str(models["stop"]), "--episodes", "1", "--no-progress"]) == 1
+
+
+def test_external_server_path_uses_mypos(models):
+    from evaluation.external import evaluate_sprint_external
+    from simulator.server import start_server
+
+    handle = start_server(vision_cheats=True, sync=True)
+    try:
+        res = evaluate_sprint_external(str(models["hold"]), "127.0.0.1", handle.agent_port, handle.monitor_port,
+                                       episodes=2, magma_episodes=0, max_time_s=1.0, progress=False)
+    finally:
+        handle.stop()
+    assert res["position_source"] == "server_mypos"
+    assert res["episodes"] == 2 and res["falls"] == 0
+    tr = res["trace"]
+    assert tr is not None and abs(tr["x_m"][0] - (-14.0)) < 0.15  # torso from mypos minus the head offset

@@ -1,0 +1,115 @@
+"""evaluation.metrics on synthetic trajectories whose answers are known by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evaluation import metrics as m
+
+DT = 0.02
+
+
+def _run(v_mps: float, x0_m: float, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    t = np.arange(int(round(duration_s / DT)) + 1) * DT
+    return t, x0_m + v_mps * t
+
+
+def test_fall_rule_is_the_league_tools():
+    assert not m.is_fallen(0.30, 0.99)
+    assert m.is_fallen(0.249, 0.99)
+    assert m.is_fallen(0.30, 0.59)
+    assert not m.is_fallen(0.25, 0.6)
+    np.testing.assert_array_equal(m.is_fallen(np.array([0.3, 0.2, 0.3]), np.array([1.0, 1.0, 0.5])), [False, True, True])
+    assert m.first_fall_index(np.array([0.3, 0.3, 0.2, 0.3]), np.ones(4)) == 2
+    assert m.first_fall_index(np.full(4, 0.3), np.ones(4)) == -1
+
+
+def test_magma_constant_two_mps_is_two():
+    t, x = _run(2.0, -13.5, 16.0)
+    r = m.magma_speed(t, x, np.zeros(t.size, bool))
+    # the clock starts at the first sample past -13.0 (t = 0.26 s, x = -12.98) and the run
+    # ends at the first sample with x >= 14.5 (t = 14.0 s): (14.5 + 13) / 13.74
+    assert r.complete and not r.fell
+    assert r.start_time_s == pytest.approx(0.26)
+    assert r.run_time_s == pytest.approx(13.74)
+    assert r.speed_mps == pytest.approx(27.5 / 13.74)
+    assert r.speed_mps == pytest.approx(2.0, abs=0.005)
+
+
+def test_magma_twenty_second_limit():
+    t, x = _run(1.0, -13.5, 30.0)
+    r = m.magma_speed(t, x, np.zeros(t.size, bool))
+    # starts at t = 0.52 (x = -12.98), ends at the first sample with run time > 20 s
+    assert r.run_time_s == pytest.approx(20.02)
+    assert r.speed_mps == pytest.approx((x[np.searchsorted(t, 20.54 - 1e-9)] + 13.0) / 20.02)
+    assert r.speed_mps == pytest.approx(1.0, abs=0.01)
+
+
+def test_magma_fall_takes_two_metres_and_divides_by_twenty():
+    t, x = _run(2.0, -13.5, 16.0)
+    fallen = np.zeros(t.size, bool)
+    k = int(round(5.0 / DT))  # falls at t = 5 s, x = -3.5
+    fallen[k:] = True
+    r = m.magma_speed(t, x, fallen)
+    assert r.fell and r.run_time_s == 20.0
+    assert r.end_x_m == pytest.approx(-3.5)
+    assert r.speed_mps == pytest.approx((-3.5 + 13.0 - 2.0) / 20.0)
+
+
+def test_magma_early_fall_scores_zero_and_wait_start():
+    t = np.arange(400) * DT
+    x = np.full(t.size, -13.5)  # never moves: the clock starts after 4 s
+    r = m.magma_speed(t, x, np.zeros(t.size, bool))
+    assert not r.complete and r.start_time_s == pytest.approx(4.02)
+    fallen = np.zeros(t.size, bool)
+    fallen[10:] = True
+    r = m.magma_speed(t, x, fallen)
+    assert r.fell and r.speed_mps == 0.0
+
+
+def test_start_line_speeds_of_a_constant_run():
+    t, x = _run(2.5, -14.0, 28.0 / 2.5)
+    v = m.start_line_speeds(t, x, np.array([0.0, 0.5, 10.0, 27.9, 40.0]))
+    np.testing.assert_allclose(v[:4], 2.5, rtol=1e-9)
+    assert np.isnan(v[4])
+
+
+def test_start_line_speeds_count_the_standstill_at_line_zero():
+    # 1 s standing, then 2 m/s for 10 s: line 0 = 20 m / 11 s, line 1 = 2 m/s
+    t = np.arange(551) * DT
+    x = -14.0 + 2.0 * np.clip(t - 1.0, 0.0, None)
+    v = m.start_line_speeds(t, x, np.array([0.0, 1.0]))
+    assert v[0] == pytest.approx(20.0 / 11.0)
+    assert v[1] == pytest.approx(2.0)
+
+
+def test_remaining_average_and_instantaneous_speed():
+    t = np.arange(6) * DT
+    x = np.array([0.0, 0.0, 0.02, 0.06, 0.12, 0.20])
+    ra = m.remaining_average_speed(t, x)
+    assert ra[0] == pytest.approx(0.20 / 0.10)
+    assert ra[3] == pytest.approx((0.20 - 0.06) / 0.04)
+    assert np.isnan(ra[-1])
+    vi = m.instantaneous_speed(t, x)
+    assert np.isnan(vi[:3]).all()
+    assert vi[3] == pytest.approx(0.06 / 0.06)
+    assert vi[5] == pytest.approx((0.20 - 0.02) / 0.06)
+    assert m.max_speed_mps(t, x) == pytest.approx(3.0)
+
+
+def test_heading_deviation_and_rotation():
+    assert m.heading_deviation_deg(np.array([-3.0, -3.0, -3.0])) == pytest.approx(-3.0)
+    assert abs(m.heading_deviation_deg(np.array([179.0, -179.0]))) == pytest.approx(180.0)
+    assert m.absolute_rotation_deg(np.array([0.0, 90.0, 170.0, -170.0])) == pytest.approx(190.0)
+    assert m.absolute_rotation_deg(np.array([10.0, -100.0])) == pytest.approx(110.0)
+    assert m.travel_direction_deg(np.array([[0.0, 0.0], [1.0, 1.0]])) == pytest.approx(45.0)
+
+
+def test_flight_fraction_and_stop_distance():
+    c = np.array([[True, False], [False, False], [False, True], [False, False]])
+    assert m.flight_fraction(c) == pytest.approx(0.5)
+    xy = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.4]])
+    assert m.stop_distance_m(xy) == pytest.approx(0.5)
+    assert m.path_length_m(xy) == pytest.approx(0.7)
+    assert m.mean_sd(np.array([1.0, 3.0, np.nan])) == (2.0, 1.0)
