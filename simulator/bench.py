@@ -32,7 +32,10 @@ def run_bench(robots: int, seconds: float, workers: int | None = None, config: P
     """Step ``robots`` independent NAOs for about ``seconds`` and report the throughput.
 
     Returns ``robot_cycles_per_s``, ``cycles``, ``robots``, ``workers``, ``wall_s``,
-    ``config_hash``. ``workers`` defaults to the number of CPU cores (at most 2 used
+    ``config_hash``, ``load_avg`` (1-min load average at the end) and
+    ``robot_cycles_per_cpu_s``: the throughput an otherwise idle machine would give,
+    from the CPU time actually used (busiest worker + the driving process, which
+    runs while the workers wait) -- comparable between runs on a loaded machine. ``workers`` defaults to the number of CPU cores (at most 2 used
     when ``robots`` is small). ``workers=1`` runs a plain World in this process.
     """
     workers = workers or min(os.cpu_count() or 1, 2)
@@ -44,20 +47,25 @@ def run_bench(robots: int, seconds: float, workers: int | None = None, config: P
             w.place_facing(i, -14.0 + 0.0 * i, 3.0 * (i % 6) - 7.5, 0.4, 0.0)
         step = lambda t: (w.set_joint_speeds(_march_speeds(t, robots, jn)), w.step(), w.perceive())  # noqa: E731
         close = lambda: None  # noqa: E731
+        worker_cpu = lambda: [0.0]  # noqa: E731
     else:
         pw = ParallelWorld(types, workers=workers, independent=True, seed=0, config=config)
         jn = pw.layout.joint_names
         step = lambda t: pw.cycle(_march_speeds(t, robots, jn))  # noqa: E731
         close = pw.close
+        worker_cpu = lambda: pw.call("cpu_time_s")  # noqa: E731
     try:
         for t in range(5):  # warm-up (process start, first contacts)
             step(t)
-        t0 = time.perf_counter()
+        cpu_w0 = np.array(worker_cpu())
+        t0, c0 = time.perf_counter(), time.process_time()
         cycles = 0
         while time.perf_counter() - t0 < seconds:
             step(cycles)
             cycles += 1
         wall = time.perf_counter() - t0
+        cpu_main = time.process_time() - c0
+        cpu_w = np.array(worker_cpu()) - cpu_w0
     finally:
         close()
     res = {
@@ -67,6 +75,8 @@ def run_bench(robots: int, seconds: float, workers: int | None = None, config: P
         "workers": workers,
         "wall_s": wall,
         "config_hash": config_hash(config),
+        "robot_cycles_per_cpu_s": robots * cycles / (float(cpu_w.max()) + cpu_main) if workers > 1 else robots * cycles / cpu_main,
+        "load_avg": os.getloadavg()[0],
     }
     log.info("bench: %s", res)
     return res

@@ -12,7 +12,11 @@ Collision filtering (``contype``/``conaffinity``):
 
 * ``independent=True`` -- robots collide with the floor only (never with each other,
   never with the ball); the ball collides with the floor. One model then steps many
-  training robots that do not interact.
+  training robots that do not interact. The robot-floor contacts are explicit
+  ``<pair>`` elements (robot geoms have contype = conaffinity = 0), so the broad phase
+  only sees the ball and the floor; the pairs carry the same parameters as the geom
+  defaults (friction max-mixed: slide ``friction[0]``), and ``World`` keeps
+  ``pair_friction`` in sync with ``geom_friction`` of the robot geom.
 * ``independent=False`` -- one field: robot ``i`` has its own bit, collides with the
   floor, the ball and every *other* robot; never with itself (as the server's
   ``disableInnerCollision``). At most 30 robots.
@@ -46,7 +50,7 @@ def _v(v: tuple[float, ...]) -> str:
 def _collision_bits(i: int, independent: bool) -> tuple[int, int]:
     """(contype, conaffinity) of robot ``i``'s colliding geoms."""
     if independent:
-        return 4, _FLOOR_BIT
+        return 0, 0  # floor contacts come from explicit <pair>s (no broad phase for them)
     bit = 1 << (i + 2)
     return bit, _ALL_BITS & ~bit
 
@@ -58,7 +62,6 @@ def _robot_xml(i: int, spec: RobotSpec, cfg: PhysicsConfig, independent: bool, x
     children: dict[str | None, list] = {}
     for b in spec.bodies:
         children.setdefault(b.parent, []).append(b)
-    free_damping = cfg.drag_linear * len(spec.bodies)
     z0 = spec.sole_below_torso_m + 0.0002
 
     def geom(b) -> str:
@@ -79,15 +82,20 @@ def _robot_xml(i: int, spec: RobotSpec, cfg: PhysicsConfig, independent: bool, x
         ixx, iyy, izz = b.inertia_kg_m2()
         out.append(f'{ind}  <inertial pos="0 0 0" mass="{_f(b.mass_kg)}" diaginertia="{_f(ixx)} {_f(iyy)} {_f(izz)}"/>')
         if b.parent is None:
-            # the free joint's damping stands for the linear drag summed over all bodies
-            out.append(f'{ind}  <joint name="{p}root" type="free" damping="{_f(free_damping)}"/>')
+            # drag (linear and angular, every body) is applied by the World as xfrc_applied
+            out.append(f'{ind}  <joint name="{p}root" type="free"/>')
             out.append(f'{ind}  <site name="{p}imu" pos="0 0 0"/>')
         j = spec.joint_of_child(b.name)
+        lim = ""
+        if cfg.limit_solref is not None:
+            lim += f' solreflimit="{_v(cfg.limit_solref)}"'
+        if cfg.limit_solimp is not None:
+            lim += f' solimplimit="{_v(cfg.limit_solimp)}"'
         if j is not None:
             out.append(
                 f'{ind}  <joint name="{p}{j.perceptor}" type="hinge" pos="{_v(j.anchor_m)}" axis="{_v(j.axis)}" '
                 f'range="{_f(math.radians(j.min_deg))} {_f(math.radians(j.max_deg))}" limited="true" '
-                f'damping="{_f(cfg.joint_damping + cfg.drag_angular)}" armature="{_f(cfg.joint_armature)}"/>'
+                f'damping="{_f(cfg.joint_damping)}" armature="{_f(cfg.joint_armature)}"{lim}/>'
             )
         if b.collides:
             out.append(ind + "  " + geom(b))
@@ -131,7 +139,8 @@ def build_mjcf(robots: list[int], config: PhysicsConfig, independent: bool) -> s
         f'  <option timestep="{_f(cfg.timestep_s)}" integrator="{cfg.integrator}" solver="{cfg.solver}" '
         f'iterations="{cfg.iterations}" ls_iterations="{cfg.ls_iterations}" tolerance="{_f(cfg.tolerance)}" '
         f'cone="{cfg.cone}" impratio="{_f(cfg.impratio)}" gravity="0 0 {_f(cfg.gravity_mps2)}">',
-        '    <flag warmstart="enable"/>',
+        # sensordata is not used (the World computes the server's sensors itself): no sensor stage
+        '    <flag warmstart="enable" sensor="disable"/>',
         "  </option>",
         "  <size memory=\"%dM\"/>" % max(4, 2 * len(robots)),
         "  <custom>",
@@ -171,6 +180,19 @@ def build_mjcf(robots: list[int], config: PhysicsConfig, independent: bool) -> s
         for s in spec.force_sensors:
             sensors.append(f'    <touch name="r{i}/{s}" site="r{i}/{s}"/>')
     lines.append("  </worldbody>")
+    if independent:
+        # explicit robot-floor pairs (same parameters as the geom defaults / mixing)
+        pf = _v((cfg.friction[0], cfg.friction[0], cfg.friction[1], cfg.friction[2], cfg.friction[2]))
+        srf = "" if cfg.friction_solref is None else f' solreffriction="{_v(cfg.friction_solref)}"'
+        lines.append("  <contact>")
+        for i, t in enumerate(robots):
+            for b in nao(t).bodies:
+                if b.collides:
+                    lines.append(
+                        f'    <pair geom1="floor" geom2="r{i}/{b.name}" condim="3" friction="{pf}" solref="{sr}" '
+                        f'solimp="{si}" margin="{_f(cfg.margin_m)}"{srf}/>'
+                    )
+        lines.append("  </contact>")
     lines.append("  <equality>")
     lines += equalities
     lines.append("  </equality>")

@@ -62,13 +62,13 @@ def reduce_foot_contacts(
     """
     f_local = np.einsum("cji,cj->ci", foot_rot, force_w)
     p_local = np.einsum("cji,cj->ci", foot_rot, pos_w - foot_pos_w)
-    wgt = np.linalg.norm(force_w, axis=1)
-    fsum = np.zeros((n_owners, 3))
-    psum = np.zeros((n_owners, 3))
-    wsum = np.zeros(n_owners)
-    cnt = np.zeros(n_owners)
-    np.add.at(fsum, owner, f_local)
-    np.add.at(psum, owner, p_local * wgt[:, None])
-    np.add.at(wsum, owner, wgt)
-    np.add.at(cnt, owner, 1.0)
-    return fsum, psum, wsum, cnt
+    wgt = np.sqrt(np.einsum("ci,ci->c", force_w, force_w))
+    # one bincount over [f(3), p*w(3), w, 1] per contact
+    cols = np.empty((owner.size, 8))
+    cols[:, 0:3] = f_local
+    cols[:, 3:6] = p_local * wgt[:, None]
+    cols[:, 6] = wgt
+    cols[:, 7] = 1.0
+    idx = (owner[:, None] * 8 + np.arange(8)).ravel()
+    acc = np.bincount(idx, cols.ravel(), n_owners * 8).reshape(n_owners, 8)
+    return acc[:, 0:3], acc[:, 3:6], acc[:, 6], acc[:, 7]

@@ -219,9 +219,41 @@ class World:
         self._integrate = (
             mujoco.mj_Euler if int(m.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_EULER) else mujoco.mj_implicit
         )
+        self._root_v3 = self._root_v[:, None] + np.arange(3)
+        self._root_q3 = self._root_q[:, None] + np.arange(3)
+        self._root_q4 = self._root_q[:, None] + 3 + np.arange(4)
+        nang = max(b - a - 3 for a, b in self._v_range)
+        self._ang_dofs = np.array([[min(a + 3 + k, b - 1) for k in range(nang)] for a, b in self._v_range], np.int64)
+        self._foot_b_flat = self._foot_b.reshape(-1)
+        self._ar3 = np.arange(3)
+        # motor rows come first in efc, in equality-id order (fast path of _motor_substep)
+        self._eq_row_flat = self._eq_to_flat[np.sort(self._eq_flat)]
+        self._eq_all_on = False
+        self._sat_applied = True
+        h = self.config.timestep_s
+        self._motor_k_inv = self.config.motor_tau_s * h  # 1 / motor row stiffness
+        self._motor_comp = np.zeros(self._eq_flat.size) if self.config.motor_compensate else None
         self._dof_robot = np.full(m.nv, -1, np.int64)
         for i, (a, b) in enumerate(self._v_range):
             self._dof_robot[a:b] = i
+        # drag (server DragController): every robot body and the ball
+        cfg = self.config
+        body_robot = np.full(m.nbody, -1, np.int64)
+        for i in range(n):
+            body_robot[m.body_rootid == self._torso_b[i]] = i
+        rb = np.nonzero(body_robot >= 0)[0]
+        self._drag_b = np.concatenate([rb, [self._ball_b]]).astype(np.int64)
+        self._drag_robot = np.concatenate([body_robot[rb], [-1]])
+        self._drag_root = m.body_rootid[self._drag_b].astype(np.int64)
+        self._drag_lin = np.concatenate([np.full(rb.size, cfg.drag_linear), [cfg.ball_drag_linear]])[:, None]
+        self._drag_ang = np.concatenate([np.full(rb.size, cfg.drag_angular), [cfg.ball_drag_angular]])[:, None]
+        self._drag_skip = np.zeros(n + 1, bool)  # [robot..., ball]: velocities just reset
+        # explicit robot-floor pairs (independent worlds): keep pair friction = max(geom, floor)
+        if m.npair:
+            self._pair_g = np.where(m.pair_geom1 == self._floor_g, m.pair_geom2, m.pair_geom1).astype(np.int64)
+            self._pair_f0 = m.geom_friction[self._pair_g].copy()
+        else:
+            self._pair_g = None
 
     # ------------------------------------------------------------------ commands
     def set_joint_speeds(self, rad_s: np.ndarray) -> None:
@@ -259,6 +291,7 @@ class World:
         v0, v1 = self._v_range[i]
         v[v0:v1] = 0.0
         self._frp_on[i] = False
+        self._drag_skip[i] = True
         self._kin_dirty = True
 
     def place_facing(self, i: int, x: float, y: float, z: float, facing_deg: float, keep_joints: bool = True) -> None:
@@ -278,6 +311,7 @@ class World:
             cols = self._jvalid[i]
             q[self._jq[i][cols]] = np.radians(a[cols])
             v[self._jv[i][cols]] = 0.0
+        self._drag_skip[i] = True
         self._kin_dirty = True
 
     def place_ball(self, pos_m: Sequence[float], vel_mps: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
@@ -287,16 +321,15 @@ class World:
         self.data.qpos[a + 3 : a + 7] = (1, 0, 0, 0)
         self.data.qvel[b : b + 3] = vel_mps
         self.data.qvel[b + 3 : b + 6] = 0.0
+        self._drag_skip[-1] = True
         self._kin_dirty = True
 
     # ------------------------------------------------------------------ stepping
     def _torso_v(self) -> np.ndarray:
-        v = self.data.qvel
-        return np.stack([v[self._root_v + k] for k in range(3)], axis=1)
+        return self.data.qvel[self._root_v3]
 
     def _torso_rot_from_q(self) -> np.ndarray:
-        q = self.data.qpos
-        return quat_to_mat(np.stack([q[self._root_q + 3 + k] for k in range(4)], axis=1))
+        return quat_to_mat(self.data.qpos[self._root_q4])
 
     def step(self) -> None:
         """Advance every robot by one 0.02 s server cycle."""
@@ -304,53 +337,101 @@ class World:
         # wake-up: any non-zero command (or a contact from another robot / the ball)
         cmd_nonzero = (self._cmd != 0.0).any(axis=1)
         wake = self.frozen & (cmd_nonzero | self._wake_contact)
-        self.frozen &= ~wake
-        self._idle[wake] = 0
-        # pre-physics pass: accelerometer (lags one step), then actuators
-        v_now = self._torso_v()
+        if wake.any():
+            self.frozen &= ~wake
+            self._idle[wake] = 0
+        # pre-physics pass: accelerometer (lags one step), then actuators and drag
+        v_now = d.qvel[self._root_v3]
         acc = accelerometer(v_now, self._v_prev, self._torso_rot_from_q(), CYCLE_S)
         self._v_prev = v_now
         cmd = self._cmd[self._jvalid]
+        self._apply_drag()
+        if self._pair_g is not None:
+            gf = m.geom_friction[self._pair_g]
+            if not np.array_equal(gf, self._pair_f0):  # a trainer changed robot geom friction
+                self._pair_f0 = gf.copy()
+                mix = np.maximum(gf, m.geom_friction[self._floor_g])
+                m.pair_friction[:] = mix[:, [0, 0, 1, 2, 2]]
         frozen_idx = np.nonzero(self.frozen)[0]
         saved = [(d.qpos[slice(*self._q_range[i])].copy()) for i in frozen_idx]
         # physics
-        sl = len(self.layout.force_sensors)
-        n_own = self.n * sl
+        n_own = self.n * len(self.layout.force_sensors)
         fsum = np.zeros((n_own, 3))
         psum = np.zeros((n_own, 3))
         wsum = np.zeros(n_own)
         cnt = np.zeros(n_own)
         self._wake_contact[:] = False
         h = cfg.timestep_s
-        budget = self.torque_limit_nm[self._jvalid] * CYCLE_S
+        budget = self._torque_budget()
+        mode = cfg.motor_budget
+        if mode != "cycle":
+            step_budget = self.torque_limit_nm[self._jvalid] * h
+            budget = np.zeros_like(step_budget)
         for _ in range(cfg.substeps):
+            if mode == "substep":
+                budget = step_budget.copy()
+            elif mode == "carry":  # unused impulse carries over, never spent ahead
+                budget += step_budget
             self._motor_substep(cmd, h, budget)
             if d.ncon:
-                f, p, w, c = self._foot_contacts()
-                if f is not None:
-                    fsum += f
-                    psum += p
-                    wsum += w
-                    cnt += c
+                self._foot_contacts(fsum, psum, wsum, cnt)
         for i, qs in zip(frozen_idx, saved):
             d.qpos[slice(*self._q_range[i])] = qs
             d.qvel[slice(*self._v_range[i])] = 0.0
         self._kin_dirty = True
         # sensors of this cycle
+        sl = len(self.layout.force_sensors)
         k = cfg.substeps
         on = (cnt > 0).reshape(self.n, sl) & self._svalid
         f_avg = (fsum / k).reshape(self.n, sl, 3)
         c_avg = (psum / np.maximum(wsum, 1e-12)[:, None]).reshape(self.n, sl, 3)
-        live = ~self.frozen
-        self._frp_on[live] = on[live]
-        self._frp_f[live] = np.where(on[..., None], f_avg, 0.0)[live]
-        self._frp_c[live] = np.where(on[..., None], c_avg, 0.0)[live]
-        acc[self.frozen] = (0.0, 0.0, 9.81)
+        if frozen_idx.size:
+            live = ~self.frozen
+            self._frp_on[live] = on[live]
+            self._frp_f[live] = np.where(on[..., None], f_avg, 0.0)[live]
+            self._frp_c[live] = np.where(on[..., None], c_avg, 0.0)[live]
+            acc[self.frozen] = (0.0, 0.0, 9.81)
+        else:
+            self._frp_on[:] = on
+            self._frp_f[:] = np.where(on[..., None], f_avg, 0.0)
+            self._frp_c[:] = np.where(on[..., None], c_avg, 0.0)
         self._acc = acc
         self.cycle += 1
         self.vision_phase += 1
         if cfg.autodisable:
             self._update_autodisable(cmd_nonzero)
+
+    def _torque_budget(self) -> np.ndarray:
+        """Per-motor impulse budget of this cycle (flat motors), N*m*s."""
+        return self.torque_limit_nm[self._jvalid] * CYCLE_S
+
+    def _apply_drag(self) -> None:
+        """Server drag: F = -c v, T = -c w on every body (robots and ball).
+
+        Uses the body velocities MuJoCo computed at the start of the previous cycle's last
+        substep (``cvel``; no extra kinematics pass), i.e. one substep older than the
+        server's pre-physics pass -- irrelevant at c = 0.01.
+
+        Set once per cycle (the server's pre-physics pass) in ``xfrc_applied``; zero for
+        a robot (or the ball) whose velocities were reset since (``place``)."""
+        d = self.data
+        b = self._drag_b
+        cv = d.cvel[b]
+        w = cv[:, :3]
+        r = d.xipos[b] - d.subtree_com[self._drag_root]
+        out = np.empty((b.size, 6))
+        # v = v_c + w x r (cvel is the velocity of the point at the tree's com)
+        out[:, 3] = cv[:, 3] + w[:, 1] * r[:, 2] - w[:, 2] * r[:, 1]
+        out[:, 4] = cv[:, 4] + w[:, 2] * r[:, 0] - w[:, 0] * r[:, 2]
+        out[:, 5] = cv[:, 5] + w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]
+        out[:, 3:] *= self._drag_lin
+        np.multiply(w, self._drag_ang, out=out[:, :3])
+        f = d.xfrc_applied
+        f[b, :3] = -out[:, 3:]
+        f[b, 3:] = -out[:, :3]
+        if self._drag_skip.any():
+            f[b[self._drag_skip[self._drag_robot]]] = 0.0
+            self._drag_skip[:] = False
 
     def _motor_substep(self, cmd: np.ndarray, h: float, budget: np.ndarray) -> None:
         """One MuJoCo substep with ODE-like velocity motors.
@@ -363,16 +444,43 @@ class World:
         instead (re-solved before integrating, so the limit is never exceeded).
         """
         m, d = self.model, self.data
-        integrate = self._integrate
-        m.eq_data[self._eq_flat, 0] = d.qpos[self._jq_flat] + cmd * h
-        limit = np.maximum(budget, 0.0) / h  # N*m allowed in this substep
+        ref = d.qpos[self._jq_flat] + cmd * h
+        if self._motor_comp is not None:
+            ref += self._motor_comp
+        m.eq_data[self._eq_flat, 0] = ref
+        limit = np.maximum(budget, 0.0) * (1.0 / h)  # N*m allowed in this substep
         active = limit > 0.0
+        all_active = bool(active.all())
+        if all_active:
+            if not self._eq_all_on:
+                d.eq_active[self._eq_flat] = 1
+                self._eq_all_on = True
+        else:
+            d.eq_active[self._eq_flat] = active
+            self._eq_all_on = False
+        if self._sat_applied:
+            d.qfrc_applied[self._jv_flat] = 0.0
+            self._sat_applied = False
+        mujoco.mj_forward(m, d)
+        neq = self._eq_flat.size
+        if all_active and d.nefc >= neq and d.efc_type[neq - 1] == self._efc_equality:
+            # fast path: the motor rows are the first efc rows, in equality-id order
+            f = d.efc_force[:neq]
+            over = np.abs(f) > limit[self._eq_row_flat]
+            if not over.any():
+                budget[self._eq_row_flat] -= np.abs(f) * h
+                if self._motor_comp is not None:
+                    # the soft row reaches aref - R*f: shift the next reference by R*f/k
+                    self._motor_comp[self._eq_row_flat] = d.efc_R[:neq] * f * self._motor_k_inv
+                self._integrate(m, d)
+                return
+        if self._motor_comp is not None:
+            self._motor_comp[:] = 0.0
         sat_torque = np.zeros_like(cmd)
-        d.eq_active[self._eq_flat] = active
-        d.qfrc_applied[self._jv_flat] = 0.0
         eq = self._efc_equality
-        for _ in range(4):
-            mujoco.mj_forward(m, d)
+        for it in range(6):
+            if it:
+                mujoco.mj_forward(m, d)
             nefc = d.nefc
             rows = np.nonzero(d.efc_type[:nefc] == eq)[0]
             flat = self._eq_to_flat[d.efc_id[rows]]
@@ -380,39 +488,56 @@ class World:
             ok = flat >= 0
             flat, f = flat[ok], f[ok]
             over = np.abs(f) > limit[flat]
-            if not over.any():
+            # active set: a switched-off motor whose limit torque would carry the joint past
+            # its target speed needs less than the limit -> switch its row back on
+            sat = np.nonzero(sat_torque != 0.0)[0]
+            back = np.zeros(0, np.int64)
+            if sat.size:
+                jv = self._jv_flat[sat]
+                v_end = d.qvel[jv] + h * d.qacc[jv]
+                back = sat[(v_end - cmd[sat]) * np.sign(sat_torque[sat]) > 0.0]
+            if not over.any() and back.size == 0:
                 break
+            if it == 5:
+                break
+            if back.size:
+                sat_torque[back] = 0.0
+                active[back] = True
+                d.eq_active[self._eq_flat[back]] = 1
+                d.qfrc_applied[self._jv_flat[back]] = 0.0
             hit = flat[over]
             sat_torque[hit] = np.sign(f[over]) * limit[hit]
             active[hit] = False
             d.eq_active[self._eq_flat[hit]] = 0
             d.qfrc_applied[self._jv_flat[hit]] = sat_torque[hit]
+            self._eq_all_on = False
+            self._sat_applied = True
         used = np.zeros_like(cmd)
         used[flat] = np.abs(f)
         used[~active] = np.abs(sat_torque[~active])
         budget -= used * h
-        integrate(m, d)
+        self._integrate(m, d)
 
     def _update_autodisable(self, cmd_nonzero: np.ndarray) -> None:
-        cfg, v = self.config, self.data.qvel
-        for i in range(self.n):
-            if self.frozen[i]:
-                continue
-            if cmd_nonzero[i]:
-                self._idle[i] = 0
-                continue
+        cfg, v = self.config, np.abs(self.data.qvel)
+        cand = ~self.frozen & ~cmd_nonzero
+        self._idle[~self.frozen & cmd_nonzero] = 0
+        if not cand.any():
+            return
+        lin = v[self._root_v3].max(axis=1)
+        ang = v[self._ang_dofs].max(axis=1)
+        still = (lin <= cfg.autodisable_linear_mps) & (ang <= cfg.autodisable_angular_rad_s)
+        self._idle[cand & ~still] = 0
+        inc = cand & still
+        self._idle[inc] += 1
+        freeze = inc & (self._idle >= cfg.autodisable_steps)
+        for i in np.nonzero(freeze)[0]:
+            self.frozen[i] = True
             a, b = self._v_range[i]
-            lin = np.abs(v[a : a + 3]).max()
-            ang = np.abs(v[a + 3 : b]).max()
-            if lin <= cfg.autodisable_linear_mps and ang <= cfg.autodisable_angular_rad_s:
-                self._idle[i] += 1
-                if self._idle[i] >= cfg.autodisable_steps:
-                    self.frozen[i] = True
-                    self.data.qvel[a:b] = 0.0
-            else:
-                self._idle[i] = 0
+            self.data.qvel[a:b] = 0.0
 
-    def _foot_contacts(self):
+    def _foot_contacts(self, fsum: np.ndarray, psum: np.ndarray, wsum: np.ndarray, cnt: np.ndarray) -> None:
+        """Add this substep's foot contact forces (foot frame) to the per-sensor sums."""
         d = self.data
         con = d.contact
         g = con.geom
@@ -426,26 +551,29 @@ class World:
             if other.any():
                 self._wake_contact[r1[other & (r1 >= 0)]] = True
                 self._wake_contact[r2[other & (r2 >= 0)]] = True
-        sel = np.nonzero((o1 >= 0) | (o2 >= 0))[0]
+        is1 = o1 >= 0
+        sel = np.nonzero(is1 | (o2 >= 0))[0]
         if sel.size == 0:
-            return None, None, None, None
+            return
         adr = con.efc_address[sel]
         ok = adr >= 0
-        sel, adr = sel[ok], adr[ok]
-        if sel.size == 0:
-            return None, None, None, None
+        if not ok.all():
+            sel, adr = sel[ok], adr[ok]
+            if sel.size == 0:
+                return
         ef = d.efc_force
-        f_c = np.stack([ef[adr], ef[adr + 1], ef[adr + 2]], axis=1)
+        f_c = ef[adr[:, None] + self._ar3]
         frame = con.frame[sel].reshape(-1, 3, 3)
         f_on_g2 = np.einsum("cji,cj->ci", frame, f_c)  # contact frame -> world, force on geom2
-        is1 = o1[sel] >= 0
+        is1 = is1[sel]
         owner = np.where(is1, o1[sel], o2[sel])
         force = np.where(is1[:, None], -f_on_g2, f_on_g2)
-        sl = len(self.layout.force_sensors)
-        body = self._foot_b.reshape(-1)[owner]
-        return reduce_foot_contacts(
-            owner, self.n * sl, force, con.pos[sel], d.xpos[body], d.xmat[body].reshape(-1, 3, 3)
-        )
+        body = self._foot_b_flat[owner]
+        f, p, w, c = reduce_foot_contacts(owner, fsum.shape[0], force, con.pos[sel], d.xpos[body], d.xmat[body].reshape(-1, 3, 3))
+        fsum += f
+        psum += p
+        wsum += w
+        cnt += c
 
     # ------------------------------------------------------------------ perception
     def _kin(self) -> None:
@@ -470,8 +598,7 @@ class World:
         b.time_s[:] = round(self.cycle * CYCLE_S, 2)
         b.game_time_s[:] = self.game_time_s
         b.play_mode[:] = self.play_mode
-        v = self.data.qvel
-        gyr = np.degrees(np.stack([v[self._root_v + 3 + k] for k in range(3)], axis=1))
+        gyr = np.degrees(self.data.qvel[self._root_v3 + 3])
         gyr[self.frozen] = 0.0
         b.gyro_dps[:] = np.round(gyr, 2)
         b.acc_mps2[:] = np.round(self._acc, 2)
@@ -504,8 +631,7 @@ class World:
     # ------------------------------------------------------------------ ground truth
     def torso_pos_m(self) -> np.ndarray:
         """(N, 3) torso centres, world, m."""
-        q = self.data.qpos
-        return np.stack([q[self._root_q + k] for k in range(3)], axis=1)
+        return self.data.qpos[self._root_q3]
 
     def torso_rotation(self) -> np.ndarray:
         """(N, 3, 3) world-from-torso (model frame x right, y forward, z up)."""
@@ -517,8 +643,7 @@ class World:
 
     def torso_angvel_rad_s(self) -> np.ndarray:
         """(N, 3) torso angular velocity in the torso frame, rad/s."""
-        v = self.data.qvel
-        return np.stack([v[self._root_v + 3 + k] for k in range(3)], axis=1)
+        return self.data.qvel[self._root_v3 + 3]
 
     def facing_deg(self) -> np.ndarray:
         """(N,) world direction of the torso's forward (+y) axis projected on the ground, deg (0 = +x)."""
@@ -562,26 +687,78 @@ class World:
 
 
 # ---------------------------------------------------------------------- two cores
-def _worker(conn, types: list[int], independent: bool, seed: int, config: PhysicsConfig, vision: bool) -> None:
-    """Worker process of :class:`ParallelWorld`: serves method calls on its own World."""
+def _shm_layout(n: int, layout: RobotSpec) -> tuple[list[tuple[str, tuple, Any, int]], int]:
+    """Field table (name, shape, dtype, byte offset) and total size of a worker's shared block.
+
+    The block holds the (n, J) float64 joint commands (name ``"_cmds"``) followed by every
+    :class:`PerceptionBatch` field of ``n`` robots."""
+    import dataclasses
+
+    proto = PerceptionBatch.zeros(n, layout)
+    table = []
+    off = 0
+    items = [("_cmds", (n, len(layout.joint_names)), np.dtype(np.float64))]
+    items += [(f.name, getattr(proto, f.name).shape, getattr(proto, f.name).dtype) for f in dataclasses.fields(PerceptionBatch)]
+    for name_, shape, dt in items:
+        off = -(-off // 8) * 8
+        table.append((name_, shape, dt, off))
+        off += int(np.prod(shape)) * dt.itemsize
+    return table, max(off, 8)
+
+
+def _shm_views(buf, table) -> dict[str, np.ndarray]:
+    return {nm: np.ndarray(shape, dtype=dt, buffer=buf, offset=off) for nm, shape, dt, off in table}
+
+
+def _worker(
+    conn, types: list[int], independent: bool, seed: int, config: PhysicsConfig, vision: bool, shm_name: str | None = None
+) -> None:
+    """Worker process of :class:`ParallelWorld`: serves method calls on its own World.
+
+    With ``shm_name`` the ``cycle_shm`` op exchanges commands and perceptions through a
+    shared-memory block (no pickling of arrays)."""
     w = World(types, independent=independent, seed=seed, config=config, vision=vision)
+    shm = views = None
+    if shm_name is not None:
+        from multiprocessing import shared_memory
+
+        shm = shared_memory.SharedMemory(name=shm_name)
+        views = _shm_views(shm.buf, _shm_layout(w.n, w.layout)[0])
     while True:
         msg = conn.recv()
         if msg is None:
             break
         op, args = msg
         try:
-            if op == "cycle":
+            if op == "cycle_shm":
+                has_cmds, n_steps = args
+                if has_cmds:
+                    w.set_joint_speeds(views["_cmds"].copy())
+                for _ in range(n_steps):
+                    w.step()
+                p = w.perceive()
+                for nm, v in views.items():
+                    if nm != "_cmds":
+                        v[...] = getattr(p, nm)
+                conn.send(("ok", None))
+            elif op == "cycle":
                 cmds, n_steps = args
                 if cmds is not None:
                     w.set_joint_speeds(cmds)
                 for _ in range(n_steps):
                     w.step()
                 conn.send(("ok", w.perceive()))
+            elif op == "cpu_time_s":  # CPU seconds this worker has used (benchmarks)
+                import time
+
+                conn.send(("ok", time.process_time()))
             else:
                 conn.send(("ok", getattr(w, op)(*args)))
         except Exception as exc:  # report to the parent instead of dying silently
             conn.send(("error", repr(exc)))
+    if shm is not None:
+        views = None
+        shm.close()
     conn.close()
 
 
@@ -617,19 +794,28 @@ class ParallelWorld:
         workers = max(1, min(workers, self.n))
         self.chunk = -(-self.n // workers)
         self.layout = nao(4) if 4 in types else nao(types[0])
+        from multiprocessing import shared_memory
+
         ctx = mp.get_context("spawn")
         self._conns = []
         self._procs = []
+        self._shms = []
+        self._views: list[dict[str, np.ndarray]] = []
         for k in range(workers):
             part = types[k * self.chunk : (k + 1) * self.chunk]
             if not part:
                 break
+            table, size = _shm_layout(len(part), nao(4) if 4 in part else nao(part[0]))
+            shm = shared_memory.SharedMemory(create=True, size=size)
+            self._shms.append(shm)
+            self._views.append(_shm_views(shm.buf, table))
             a, b = ctx.Pipe()
-            p = ctx.Process(target=_worker, args=(b, part, independent, seed + k, config, vision), daemon=True)
+            p = ctx.Process(target=_worker, args=(b, part, independent, seed + k, config, vision, shm.name), daemon=True)
             p.start()
             self._conns.append(a)
             self._procs.append(p)
         self._sizes = [len(types[k * self.chunk : (k + 1) * self.chunk]) for k in range(len(self._conns))]
+        self._fields = [f.name for f in __import__("dataclasses").fields(PerceptionBatch)]
 
     def _recv(self, conn):
         status, val = conn.recv()
@@ -639,11 +825,18 @@ class ParallelWorld:
 
     def cycle(self, cmds: np.ndarray | None = None, n_steps: int = 1) -> PerceptionBatch:
         offs = np.cumsum([0] + self._sizes)
+        if cmds is not None:
+            cmds = np.asarray(cmds, dtype=np.float64)
         for k, c in enumerate(self._conns):
-            part = None if cmds is None else np.asarray(cmds)[offs[k] : offs[k + 1]]
-            c.send(("cycle", (part, n_steps)))
-        batches = [self._recv(c) for c in self._conns]
-        return _concat_batches(batches)
+            if cmds is not None:
+                self._views[k]["_cmds"][...] = cmds[offs[k] : offs[k + 1]]
+            c.send(("cycle_shm", (cmds is not None, n_steps)))
+        for c in self._conns:
+            self._recv(c)
+        vs = self._views
+        if len(vs) == 1:
+            return PerceptionBatch(**{nm: vs[0][nm].copy() for nm in self._fields})
+        return PerceptionBatch(**{nm: np.concatenate([v[nm] for v in vs], axis=0) for nm in self._fields})
 
     def call(self, method: str, *args) -> list:
         for c in self._conns:
@@ -675,7 +868,14 @@ class ParallelWorld:
                 pass
         for p in self._procs:
             p.join(timeout=5)
-        self._conns, self._procs = [], []
+        self._views = []
+        for shm in self._shms:
+            try:
+                shm.close()
+                shm.unlink()
+            except (FileNotFoundError, BufferError):
+                pass
+        self._conns, self._procs, self._shms = [], [], []
 
     def __enter__(self) -> "ParallelWorld":
         return self

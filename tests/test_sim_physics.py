@@ -179,3 +179,78 @@ def test_determinism_and_vision_cycle():
         w.step()
         seen.append(bool(w.perceive().vision[0]))
     assert sum(seen) == 2
+
+
+def test_wild_commands_stay_finite():
+    """Random +-10 rad/s commands on every joint (as an untrained policy sends): no blow-up.
+
+    Regression for the saturated-motor handling (a switched-off motor whose limit torque
+    would overshoot its target speed is switched back on)."""
+    types = [0, 1, 2, 3, 4, 4]
+    w = World(types, seed=0, vision=False)
+    rng = np.random.default_rng(1)
+    jl = len(w.layout.joint_names)
+    vmax = 0.0
+    for t in range(300):
+        if t % 10 == 0:
+            cmd = rng.uniform(-10.0, 10.0, (len(types), jl))
+        w.set_joint_speeds(cmd)
+        w.step()
+        vmax = max(vmax, float(np.abs(w.data.qvel).max()))
+    assert np.isfinite(w.data.qpos).all()
+    assert vmax < 1000.0
+    assert not any(w.data.warning[i].number for i in range(len(w.data.warning)))
+
+
+def test_motor_holds_joint_under_load():
+    """Zero command while standing: the loaded motors do not creep (ODE's motor CFM is 1e-8)."""
+    w = World([0], seed=0, vision=False)
+    w.set_joint_speed(0, "he1", 0.01)
+    for _ in range(20):
+        w.step()
+    w.set_joint_speed(0, "he1", 0.0)
+    w.set_joint_speed(0, "raj1", 1e-9)  # keep it awake
+    q0 = w.joint_deg()[0].copy()
+    for _ in range(100):
+        w.step()
+    jn = w.layout.joint_names
+    legs = [jn.index(j) for j in jn if "lj" in j]
+    assert np.abs(w.joint_deg()[0, legs] - q0[legs]).max() < 0.02
+
+
+def test_drag_and_pair_friction_sync():
+    w = World([0, 0], seed=0, vision=False)
+    m = w.model
+    assert m.npair > 0 and m.dof_damping.max() == 0.0  # drag is applied as xfrc_applied
+    w.place(0, 0.0, 0.0, 2.0, -90.0)
+    w.set_joint_speed(0, "he1", 0.01)
+    w.step()
+    w.step()
+    f = w.data.xfrc_applied[w._torso_b[0]]
+    # falling: drag points up; from the velocity at the start of the previous cycle's last substep
+    h = w.config.timestep_s
+    assert f[2] == pytest.approx(0.01 * 9.81 * (0.02 - h), rel=1e-3)
+    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "r1/rfoot")
+    m.geom_friction[g, 0] = 0.3
+    w.step()
+    k = int(np.nonzero(w._pair_g == g)[0][0])
+    assert m.pair_friction[k, 0] == pytest.approx(max(0.3, m.geom_friction[w._floor_g, 0]))
+
+
+def test_parallel_world_matches_world():
+    from simulator.world import ParallelWorld
+
+    types = [0, 0, 0, 0]
+    w = World(types[:2], seed=0)
+    jn = w.layout.joint_names
+    with ParallelWorld(types, workers=2, seed=0) as pw:
+        for t in range(4):
+            cmd = np.zeros((4, len(jn)))
+            cmd[:, jn.index("rlj3")] = np.sin(t)
+            b = pw.cycle(cmd)
+            w.set_joint_speeds(cmd[:2])
+            w.step()
+            p = w.perceive()
+        assert np.array_equal(b.joint_deg[:2], p.joint_deg)
+        assert np.array_equal(b.force_f_n[:2], p.force_f_n)
+        assert b.joint_deg.shape == (4, len(jn))

@@ -18,10 +18,12 @@ def test_reset_inference_settle():
 @pytest.mark.parametrize(
     "name, limits",
     [
-        # achieved (config 22a6d85d1495): joint 0.03, head z 0.002, stand force 1.0, gyro 0.06, yaw 0.001, xy 0.002
-        ("nao0_settle_s1.jsonl", dict(joint_rmse_deg=0.2, head_z_rmse_m=0.006, stand_force_error_n=2.5, gyro_rmse_dps=1.0, foot_force_rmse_n=10.0)),
-        # achieved: joint 0.12, head z 0.002, gyro 3.5, ff 2.1, yaw 0.06, xy 0.014 (includes the BeforeKickOff push)
-        ("nao0_look_h120.jsonl", dict(joint_rmse_deg=0.5, head_z_rmse_m=0.006, gyro_rmse_dps=7.0, foot_force_rmse_n=5.0, yaw_drift_error_deg=1.0, xy_drift_error_m=0.05)),
+        # achieved (config 0f9549adeafa): joint 0.017, head z 0.0013, stand force 0.013, gyro 0.045, ff 0.43, yaw 0.001, xy 0.0001
+        ("nao0_settle_s1.jsonl", dict(joint_rmse_deg=0.1, head_z_rmse_m=0.004, stand_force_error_n=1.0, gyro_rmse_dps=0.3, foot_force_rmse_n=2.0)),
+        # achieved: joint 0.057, head z 0.0024, gyro 3.0, ff 1.9, yaw 0.01, xy 0.006 (includes the BeforeKickOff push)
+        ("nao0_look_h120.jsonl", dict(joint_rmse_deg=0.3, head_z_rmse_m=0.005, gyro_rmse_dps=5.0, foot_force_rmse_n=4.0, yaw_drift_error_deg=0.5, xy_drift_error_m=0.03)),
+        # achieved: joint 0.017, ff 0.33, gyro 0.03
+        ("nao0_crouch_s1.jsonl", dict(joint_rmse_deg=0.1, head_z_rmse_m=0.005, gyro_rmse_dps=0.5, foot_force_rmse_n=2.0)),
     ],
 )
 def test_replay_regression(name, limits):
@@ -36,3 +38,5 @@ def test_replay_velstep_falls_like_real():
     assert r["fall_cycle_real"] is not None and r["fall_cycle_sim"] is not None
     assert abs(r["fall_cycle_real"] - r["fall_cycle_sim"]) <= 10
     assert r["head_z_rmse_m"] <= 0.015
+    # achieved (0f9549adeafa): 1.04 (joint stops stiff like the server's ERP 0.8 / CFM 1e-8)
+    assert r["joint_rmse_deg"] <= 1.5
