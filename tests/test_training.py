@@ -1,0 +1,207 @@
+"""Training pipeline: env reward/termination on real simulator steps, export round trip,
+metadata, and resume (normalisation statistics + optimiser state survive)."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("onnxruntime")
+
+from agent.robot import nao  # noqa: E402
+from training.config import SprintConfig, StopConfig  # noqa: E402
+from training.envs import SPRINT_START_POSE, SprintEnv, StopEnv, _pose, stop_pose_deg  # noqa: E402
+
+
+def _action_for_pose(pose_deg: np.ndarray, robot_type: int = 0) -> np.ndarray:
+    """The policy output whose targets are ``pose_deg`` (all joints, layout order)."""
+    rob = nao(robot_type)
+    body = [rob.joint_names.index(n) for n in rob.body_joint_names]
+    lo = np.array([rob.joint(n).min_deg for n in rob.body_joint_names])
+    hi = np.array([rob.joint(n).max_deg for n in rob.body_joint_names])
+    return 2.0 * (pose_deg[body] - lo) / (hi - lo) - 1.0
+
+
+# ------------------------------------------------------------------------ environments
+def test_sprint_reward_is_torso_x_progress_and_holding_the_pose_does_not_fall():
+    env = SprintEnv(0, 4, seed=1, cfg=SprintConfig(time_limit_s=3.0))
+    obs = env.reset()
+    assert obs.shape == (4, 80) and obs.dtype == np.float32 and np.isfinite(obs).all()
+    w = env.sim.world
+    np.testing.assert_allclose(w.torso_pos_m()[:, 0], -14.0, atol=1e-9)
+    assert np.all(np.abs(w.facing_deg()) < 1.0)  # facing +x
+    hold = np.tile(_action_for_pose(env.start_pose_deg), (4, 1))
+    total = np.zeros(4)
+    for t in range(20):
+        x0 = w.torso_pos_m()[:, 0].copy()
+        obs, rew, term, trunc, infos = env.step(hold)
+        np.testing.assert_allclose(rew, w.torso_pos_m()[:, 0] - x0, atol=1e-6)
+        assert not term.any() and not trunc.any()
+        total += rew
+    assert np.all(w.torso_pos_m()[:, 2] > 0.27)
+    assert obs[0, 0] == 20  # counter = policy steps since the start
+    # truncation at the time limit (3 s = 50 steps) with the episode summary
+    for _ in range(30):
+        obs, rew, term, trunc, infos = env.step(hold)
+    assert trunc.all() and not term.any()
+    for info in infos:
+        assert info["episode"]["l"] == 50 and not info["fell"]
+        assert "terminal_observation" in info and "speed_mps" in info
+    assert np.all(env.steps == 0) and obs[0, 0] == 0  # auto-reset
+
+
+def test_sprint_terminates_on_fall_and_on_finish_line():
+    # thresholds moved so that the real first step crosses them: z 0.355 m < 0.5 m is a "fall",
+    # x -14 m > -14.5 m is past the "finish line"
+    for cfg, key in ((SprintConfig(fall_z_m=0.5), "fell"), (SprintConfig(finish_x_m=-14.5), "finished")):
+        env = SprintEnv(0, 2, seed=2, cfg=cfg)
+        env.reset()
+        hold = np.tile(_action_for_pose(env.start_pose_deg), (2, 1))
+        obs, rew, term, trunc, infos = env.step(hold)
+        assert term.all() and not trunc.any()
+        other = "finished" if key == "fell" else "fell"
+        assert all(info[key] and not info[other] and info["episode"]["l"] == 1 for info in infos)
+        np.testing.assert_allclose(env.sim.world.torso_pos_m()[:, 0], -14.0, atol=1e-9)  # reset to the start
+    # the default thresholds are the paper's
+    assert SprintConfig().fall_z_m == 0.27 and SprintConfig().finish_x_m == 14.0
+
+
+def test_stop_reward_is_pose_distance_decrease_plus_survival_and_success_after_2s():
+    start = _pose(0, SPRINT_START_POSE)
+    hold_start = _action_for_pose(start)
+
+    def hold_sprint(obs: np.ndarray) -> np.ndarray:  # stands still in the start pose
+        return np.tile(hold_start, (len(obs), 1))
+
+    env = StopEnv(0, 2, seed=3, cfg=StopConfig(run_min_s=0.1, run_max_s=0.2), sprint_policy=hold_sprint)
+    env.reset()
+    target = stop_pose_deg(0)
+    act = np.tile(_action_for_pose(target), (2, 1))
+    body = env.sim.body_idx
+    for t in range(60):
+        d0 = np.linalg.norm(env.sim.world.joint_deg()[env.slot_robot][:, body] - env.target_deg, axis=1)
+        obs, rew, term, trunc, infos = env.step(act)
+        if term.any():
+            break
+        d1 = np.linalg.norm(env.sim.world.joint_deg()[env.slot_robot][:, body] - env.target_deg, axis=1)
+        np.testing.assert_allclose(rew, d0 - d1 + 1.0, atol=1e-4)
+    assert term.all(), "standing in the target pose must succeed"
+    for info in infos:
+        assert info["success"] and not info["fell"]
+        assert info["episode"]["l"] >= int(round(2.0 / 0.06))
+
+
+# ------------------------------------------------------------------------ training, export, resume
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from training.cli import main
+
+    out = tmp_path_factory.mktemp("run") / "sprint"
+    rc = main(["sprint", "--robot-type", "0", "--steps", "4096", "--envs", "16", "--workers", "0", "--out", str(out), "--no-progress", "--seed", "1"])
+    assert rc == 0
+    return out
+
+
+def test_checkpoint_files_are_small_and_complete(trained_run: Path):
+    ck = trained_run / "checkpoint"
+    for name in ("model.zip", "vecnormalize.pkl", "state.json"):
+        assert (ck / name).is_file()
+    assert sum(p.stat().st_size for p in ck.iterdir()) < 3_000_000
+    lines = (trained_run / "progress.csv").read_text().splitlines()
+    assert lines[0].startswith("steps,wall_time_s,episodes,mean_reward,episode_length,speed_mps,falls")
+    assert len(lines) >= 2
+
+
+def test_export_round_trip_torch_vs_onnxruntime_on_real_observations(trained_run: Path, tmp_path: Path):
+    import onnxruntime as ort
+    import torch
+
+    from agent.policy.onnx_policy import load_policy
+    from training.export import export_onnx, policy_module, read_metadata
+
+    out = tmp_path / "sprint_type0.onnx"
+    meta = export_onnx(trained_run, out)
+    env = SprintEnv(0, 8, seed=5)
+    obs = env.reset()
+    rng = np.random.default_rng(0)
+    batches = [obs]
+    for _ in range(10):
+        obs, *_ = env.step(rng.uniform(-1, 1, (8, 20)).astype(np.float32))
+        batches.append(obs)
+    obs = np.concatenate(batches)
+    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    assert [i.name for i in sess.get_inputs()] == ["obs"] and [o.name for o in sess.get_outputs()] == ["action"]
+    a_onnx = sess.run(["action"], {"obs": obs})[0]
+    with torch.no_grad():
+        a_torch = policy_module(trained_run)(torch.as_tensor(obs)).numpy()
+    np.testing.assert_allclose(a_onnx, a_torch, atol=1e-5)
+    assert a_onnx.min() >= -1.0 and a_onnx.max() <= 1.0
+    # normalisation is inside the graph: SB3's own deterministic action on normalised input agrees
+    from stable_baselines3 import PPO
+
+    model = PPO.load(trained_run / "checkpoint" / "model.zip", device="cpu")
+    with (trained_run / "checkpoint" / "vecnormalize.pkl").open("rb") as f:
+        vn = pickle.load(f)
+    a_sb3, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(np.clip(a_sb3, -1, 1), a_onnx, atol=1e-5)
+    # metadata: present, parsed by the runtime's contract, accepted by its loader
+    md = read_metadata(out)
+    assert md == meta
+    assert md.behavior == "sprint" and md.robot_type == 0 and md.obs_dim == 80 and md.act_dim == 20
+    assert md.joint_order == nao(0).body_joint_names and md.k == 7.0 and md.action_period_cycles == 3
+    assert md.physics_hash and md.training["steps"] >= 4096 and md.training["commands"]
+    md.check(robot_type=0, obs_layout_version=md.obs_layout_version, obs_dim=80, joint_order=nao(0).body_joint_names)
+    policy = load_policy(out, nao(0), behavior="sprint")
+    np.testing.assert_allclose(policy.act(obs[3]), a_onnx[3], atol=1e-6)
+
+
+def test_resume_keeps_normalisation_statistics_and_optimizer_state(trained_run: Path, tmp_path: Path):
+    import shutil
+
+    import torch
+
+    from training.checkpoint import read_state
+    from training.cli import main
+    from training.envs import make_vec_env
+    from training.config import RandomizationConfig
+    from training.ppo import load_learner
+
+    run = tmp_path / "resumed"
+    shutil.copytree(trained_run, run)
+    ck = run / "checkpoint"
+    with (ck / "vecnormalize.pkl").open("rb") as f:
+        saved_vn = pickle.load(f)
+    venv = make_vec_env("sprint", 0, 16, 0, 9, SprintConfig(), RandomizationConfig())
+    model = load_learner(ck, venv, None)
+    vn = model.get_env()
+    np.testing.assert_array_equal(vn.obs_rms.mean, saved_vn.obs_rms.mean)
+    np.testing.assert_array_equal(vn.obs_rms.var, saved_vn.obs_rms.var)
+    assert vn.obs_rms.count == saved_vn.obs_rms.count and vn.training
+    opt = model.policy.optimizer.state_dict()
+    saved_steps = {k: float(v["step"]) for k, v in opt["state"].items()}
+    assert saved_steps and min(saved_steps.values()) > 0  # Adam moments came back, not fresh
+    saved_exp_avg = {k: v["exp_avg"].clone() for k, v in opt["state"].items()}
+    assert any(float(t.abs().sum()) > 0 for t in saved_exp_avg.values())
+    steps0 = model.num_timesteps
+    venv.close()
+    # continue training for one more rollout through the CLI
+    rc = main(["sprint", "--steps", str(steps0 + 4096), "--envs", "16", "--workers", "0", "--out", str(run), "--resume", str(run), "--no-progress"])
+    assert rc == 0
+    st = read_state(run)
+    assert st["steps"] == steps0 + 4096 and len(st["commands"]) == 2
+    with (ck / "vecnormalize.pkl").open("rb") as f:
+        vn2 = pickle.load(f)
+    # statistics continued, not restarted: + one reset batch (16) + one rollout (4096)
+    assert vn2.obs_rms.count == pytest.approx(saved_vn.obs_rms.count + 16 + 4096)
+    from stable_baselines3 import PPO
+
+    m2 = PPO.load(ck / "model.zip", device="cpu")
+    opt2 = m2.policy.optimizer.state_dict()
+    n_updates = 10 * (4096 // 64)  # epochs * minibatches of one rollout
+    for k, s in saved_steps.items():
+        assert float(opt2["state"][k]["step"]) == pytest.approx(s + n_updates)  # Adam continued
+    assert not torch.equal(opt2["state"][0]["exp_avg"], saved_exp_avg[0])

@@ -1,0 +1,62 @@
+"""z-predictor fit/save/load, orientation-bias metadata, gymnasium vector view."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+
+def test_zpredictor_fit_save_load_predicts_like_the_fit(tmp_path: Path):
+    from agent.worldmodel import ZPredictor
+    from training import zpredictor as zp
+
+    data = zp.collect(0, 4, 240, seed=0)
+    assert data.base.shape[0] == data.z_m.shape[0] > 500 and np.isfinite(data.base).all()
+    assert set(np.unique(data.phase)) <= set(range(len(zp.PHASES)))
+    assert 0.05 < data.z_m.min() and data.z_m.max() < 0.6
+    model = zp.fit(data, cross_top=10, keep=40, max_features=6)
+    assert model.features[0] == "legkin" and 1 <= len(model.features) <= 7
+    path = tmp_path / "zpredictor_type0.json"
+    model.save(path)
+    loaded = zp.LinearZPredictor.load(path)
+    assert isinstance(loaded, ZPredictor)
+    pred = loaded.intercept + zp.feature_matrix(loaded.features, data.names, data.base) @ loaded.coef
+    legkin = data.base[:, data.names.index("legkin")]
+    # on its training data the fit is at least as good as leg kinematics alone (up to IRLS)
+    assert np.abs(pred - data.z_m).mean() <= np.abs(legkin - data.z_m).mean() + 1e-3
+    report = zp.mae_by_phase(pred, data)
+    assert report["all"]["n"] == data.z_m.size
+
+
+def test_stepwise_aic_finds_the_informative_columns():
+    from training.zpredictor import stepwise_aic
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(4000, 12))
+    y = 2.0 * x[:, 3] - 1.0 * x[:, 7] + 0.01 * rng.normal(size=4000)
+    chosen = stepwise_aic(x, y, max_features=10, thin=1)
+    assert chosen[:2] == [3, 7]  # the strongest first
+    assert len(chosen) <= 5  # AIC admits a few chance columns (p ~ 0.16 each), not all
+    # with the default penalty for correlated samples only the real ones survive
+    assert sorted(stepwise_aic(x, y, max_features=10)) == [3, 7]
+
+
+def test_gym_vector_env_view_follows_the_gymnasium_vector_api():
+    from training.envs import SprintEnv
+    from training.vec import GymVectorEnv
+
+    v = GymVectorEnv(SprintEnv(0, 3, seed=0))
+    obs, info = v.reset(seed=0)
+    assert obs.shape == (3, 80) and v.single_action_space.shape == (20,)
+    for _ in range(40):
+        obs, rew, term, trunc, info = v.step(np.ones((3, 20), np.float32))  # extreme targets: falls soon
+        if "final_obs" in info:
+            i = int(np.flatnonzero(info["_final_obs"])[0])
+            assert info["final_obs"][i].shape == (80,) and "episode" in info["final_info"][i]
+            break
+    else:
+        pytest.fail("no episode ended")

@@ -1,0 +1,150 @@
+"""``agent-train``: train the sprint or stop skill with PPO, resumable from checkpoints.
+
+    agent-train sprint --robot-type 0 --steps 200000000 --out runs/sprint_type0
+    agent-train sprint --robot-type 0 --steps 200000000 --out runs/sprint_type0 --resume runs/sprint_type0
+    agent-train stop --robot-type 0 --steps 40000000 --out runs/stop_type0 --sprint-model models/sprint_type0.onnx
+
+``--steps`` is the run's total target (a resumed run trains the remainder). A SIGTERM
+or Ctrl-C writes a final checkpoint before exiting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import shlex
+import signal
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger("training.cli")
+
+DEFAULT_STEPS = {"sprint": 200_000_000, "stop": 40_000_000}  # paper §3.4
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="agent-train", description="Train a NAO skill (sprint/stop) with PPO in the embedded simulator.")
+    p.add_argument("task", choices=("sprint", "stop"))
+    p.add_argument("--robot-type", type=int, default=None, help="heterogeneous NAO type 0-4 (default 0, or the resumed run's)")
+    p.add_argument("--steps", type=int, default=None, help="total control steps of the run (default: paper's 200M sprint / 40M stop)")
+    p.add_argument("--out", type=Path, required=True, help="run directory (checkpoint/, progress.csv, tb/)")
+    p.add_argument("--resume", type=Path, default=None, help="run or checkpoint directory to continue from")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--envs", type=int, default=None, help="parallel robots (default 32)")
+    p.add_argument("--workers", type=int, default=None, help="simulation processes (default 2; 0 = in-process)")
+    p.add_argument("--n-steps", type=int, default=None, help="rollout length per env (default: 4096 / envs, at least 1 rollout of 4096)")
+    p.add_argument("--sprint-model", type=Path, default=None, help="stop task: ONNX sprint policy run before the hand-over")
+    p.add_argument("--checkpoint-minutes", type=float, default=5.0)
+    p.add_argument("--randomize", type=str, default="", help="JSON dict of training.config.RandomizationConfig fields")
+    p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
+    return p
+
+
+def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[Any, Any, Any]:
+    from training.config import PPOConfig, RandomizationConfig, SprintConfig, StopConfig, from_dict
+
+    if state is not None:
+        ppo = from_dict(PPOConfig, state["ppo"])
+        task_cls = SprintConfig if args.task == "sprint" else StopConfig
+        task = from_dict(task_cls, state["task_config"])
+        rand = from_dict(RandomizationConfig, state["randomization"])
+    else:
+        ppo = PPOConfig()
+        task = SprintConfig() if args.task == "sprint" else StopConfig()
+        rand = RandomizationConfig()
+    if args.randomize:
+        rand = replace(rand, **json.loads(args.randomize))
+    n_envs = args.envs if args.envs is not None else ppo.n_envs
+    workers = args.workers if args.workers is not None else ppo.n_workers
+    n_steps = args.n_steps if args.n_steps is not None else (ppo.n_steps if state is not None else max(1, -(-4096 // n_envs)))
+    total = args.steps if args.steps is not None else (ppo.total_steps if state is not None else DEFAULT_STEPS[args.task])
+    ppo = replace(ppo, n_envs=n_envs, n_workers=max(workers, 1), n_steps=n_steps, total_steps=total)
+    if args.task == "stop" and args.sprint_model is not None:
+        task = replace(task, sprint_model=str(args.sprint_model))
+    if args.task == "stop" and not task.sprint_model:
+        raise SystemExit("agent-train stop needs --sprint-model")
+    return ppo, task, rand
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+
+    from training.callbacks import TrainingCallback
+    from training.checkpoint import checkpoint_dir, read_state, write_checkpoint
+    from training.config import to_dict
+    from training.envs import make_vec_env, run_info
+    from training.ppo import build_ppo, load_learner, wrap_normalize
+
+    state = read_state(args.resume) if args.resume is not None else None
+    if state is not None and state["task"] != args.task:
+        log.error("cannot resume a %s run as %s", state["task"], args.task)
+        return 2
+    robot_type = args.robot_type if args.robot_type is not None else (state["robot_type"] if state else 0)
+    if state is not None and state["robot_type"] != robot_type:
+        log.error("cannot resume a robot type %d run as type %d", state["robot_type"], robot_type)
+        return 2
+    ppo_cfg, task_cfg, rand_cfg = _configs(args, state)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    command = "agent-train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    commands = (state.get("commands", []) if state else []) + [command]
+    done_steps = int(state["steps"]) if state else 0
+    wall_offset = float(state["wall_time_s"]) if state else 0.0
+
+    venv = make_vec_env(args.task, robot_type, ppo_cfg.n_envs, ppo_cfg.n_workers if (args.workers is None or args.workers > 0) else 0, args.seed + done_steps, task_cfg, rand_cfg)
+    tb_dir = str(out / "tb")
+    if state is not None:
+        model = load_learner(checkpoint_dir(args.resume), venv, tb_dir)
+        log.info("resumed %s at %d steps (%.0f s of training so far)", args.resume, model.num_timesteps, wall_offset)
+    else:
+        model = build_ppo(wrap_normalize(venv, ppo_cfg), ppo_cfg, args.seed, tb_dir)
+    base_state = {
+        "task": args.task,
+        "robot_type": robot_type,
+        "seed": args.seed,
+        "ppo": to_dict(ppo_cfg),
+        "task_config": to_dict(task_cfg),
+        "randomization": to_dict(rand_cfg),
+        "commands": commands,
+        **run_info(args.task, robot_type),
+    }
+    if state is not None and state.get("physics_hash") and state["physics_hash"] != base_state["physics_hash"]:
+        log.warning("the simulator physics changed since this checkpoint (%s -> %s): the policy continues "
+                    "training on the new physics", state["physics_hash"], base_state["physics_hash"])
+    history = list(state.get("physics_history", [])) if state else []
+    if state is not None and not history and state.get("physics_hash"):
+        history = [{"physics_hash": state["physics_hash"], "from_steps": 0}]
+    if not history or history[-1]["physics_hash"] != base_state["physics_hash"]:
+        history.append({"physics_hash": base_state["physics_hash"], "from_steps": done_steps})
+    base_state["physics_history"] = history
+    (out / "run.json").write_text(json.dumps(base_state, indent=1, sort_keys=True))
+
+    def save(m: Any, steps: int, wall_time_s: float) -> None:
+        write_checkpoint(m, out, dict(base_state, steps=int(steps), wall_time_s=round(wall_time_s, 1)))
+
+    cb = TrainingCallback(out / "progress.csv", save, ppo_cfg.total_steps, args.checkpoint_minutes * 60.0, wall_offset, progress_bar=not args.no_progress)
+
+    def on_term(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    signal.signal(signal.SIGTERM, on_term)
+    remaining = ppo_cfg.total_steps - model.num_timesteps
+    try:
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=state is None, tb_log_name="ppo", progress_bar=False)
+        else:
+            log.info("nothing to do: %d steps done, target %d", model.num_timesteps, ppo_cfg.total_steps)
+    except KeyboardInterrupt:
+        log.info("interrupted at %d steps; writing a final checkpoint", model.num_timesteps)
+        cb.checkpoint()
+    finally:
+        venv.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

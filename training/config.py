@@ -1,0 +1,122 @@
+"""Configuration dataclasses for the training environments and PPO.
+
+Everything a run depends on lives here, as frozen dataclasses that serialise to
+plain dicts (``asdict``) for the run's JSON files and the exported metadata.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+
+@dataclass(frozen=True)
+class RandomizationConfig:
+    """Domain-randomisation hooks (all off by default = the official match setup).
+
+    Every field is a magnitude; the environment samples uniformly in ``[-m, m]``
+    (or ``[1-m, 1+m]`` for scales) per robot at each reset. Fields the simulator
+    cannot honour are reported by ``training.envs.unsupported_randomization``.
+
+    mass_scale           relative body-mass spread (0.05 = +-5 %)
+    com_offset_m         centre-of-mass shift per body, m
+    joint_offset_deg     constant calibration offset added to each joint reading, deg
+    friction_scale       relative ground-friction spread
+    motor_torque_scale   relative spread of the 10 N*m torque limit
+    motor_speed_scale    relative spread of the joint speed limit
+    sensor_noise         std of extra Gaussian noise on gyro (deg/s) / acc (m/s^2) / joints (deg), as a
+                         multiple of one reading quantum (0.01); 0 = only the server's rounding
+    extra_latency_cycles maximum extra action latency (0..2 cycles, sampled per episode)
+    vision_drop_prob     probability that a vision message is lost
+    beam_noise           apply the server's beam noise (+-0.05 m, +-10 deg)
+    heading_deg          extra uniform initial-heading spread, deg
+    """
+
+    mass_scale: float = 0.0
+    com_offset_m: float = 0.0
+    joint_offset_deg: float = 0.0
+    friction_scale: float = 0.0
+    motor_torque_scale: float = 0.0
+    motor_speed_scale: float = 0.0
+    sensor_noise: float = 0.0
+    extra_latency_cycles: int = 0
+    vision_drop_prob: float = 0.0
+    beam_noise: bool = False
+    heading_deg: float = 0.0
+
+    def active(self) -> dict[str, Any]:
+        """The fields that differ from their defaults."""
+        default = RandomizationConfig()
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) != getattr(default, f.name)}
+
+
+@dataclass(frozen=True)
+class SprintConfig:
+    """Sprint task (paper §3.5)."""
+
+    start_x_m: float = -14.0
+    start_y_m: float = 0.0
+    start_heading_deg: float = 0.0  # facing +x
+    fall_z_m: float = 0.27
+    finish_x_m: float = 14.0
+    time_limit_s: float = 15.0
+
+
+@dataclass(frozen=True)
+class StopConfig:
+    """Stop task (paper §3.5). See ``training.poses`` for the target pose."""
+
+    sprint_model: str = ""  # ONNX sprint policy run before the hand-over
+    run_min_s: float = 0.42
+    run_max_s: float = 1.80
+    takeover_after_s: float = 1.0  # the weighted-average take-over starts 1 s after the hand-over
+    takeover_ramp_s: float = 1.0  # weight of the forced target pose ramps 0 -> 1 over this time
+    stable_for_s: float = 2.0  # success when stable this long
+    stable_joint_err_deg: float = 5.0  # max |joint - target| over the body joints (deg) to count as stable
+    stable_gyro_dps: float = 30.0  # max |torso angular velocity component| (deg/s) to count as stable
+    pool: int = 0  # extra robots running sprint preludes (0 = as many as envs)
+    fall_z_m: float = 0.27
+    time_limit_s: float = 6.0
+    survive_bonus: float = 1.0
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyper-parameters: OpenAI baselines' MuJoCo humanoid solution + paper §3.4."""
+
+    n_envs: int = 32
+    n_steps: int = 128  # per env; n_envs * n_steps >= 4096 (paper: 4096 steps per actor batch)
+    batch_size: int = 64
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    linear_lr_schedule: bool = True  # baselines' schedule='linear'
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    hidden: tuple[int, ...] = (64, 64)
+    norm_obs: bool = True
+    norm_reward: bool = False
+    clip_obs: float = 5.0  # baselines' RunningMeanStd policies clip to +-5
+    n_workers: int = 2  # processes, each holding a batched World of n_envs / n_workers robots
+    total_steps: int = 200_000_000
+
+    def __post_init__(self) -> None:
+        if self.n_envs * self.n_steps < 4096:
+            raise ValueError(f"one rollout must be >= 4096 steps, got n_envs*n_steps = {self.n_envs * self.n_steps}")
+        if self.n_envs % max(1, self.n_workers):
+            raise ValueError(f"n_envs ({self.n_envs}) must be a multiple of n_workers ({self.n_workers})")
+
+
+def to_dict(obj: Any) -> dict[str, Any]:
+    """A JSON-friendly dict of a config dataclass."""
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(obj).items()}
+
+
+def from_dict(cls: type, data: dict[str, Any]) -> Any:
+    """Rebuild a config dataclass, ignoring unknown keys (older/newer files)."""
+    names = {f.name for f in fields(cls)}
+    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items() if k in names}
+    return cls(**kw)

@@ -1,0 +1,462 @@
+"""Vector environments of the sprint and stop skills (paper §3.5) over the batched simulator.
+
+Both are *batched* environments (``training.vec``: ``reset``/``step`` on arrays with a
+leading robot axis, auto-reset) built on ``training.simloop.SimBatch``, i.e. the
+agent's own world model, observation builder and action mapping run in the loop on
+match-legal, noisy perceptions with the real action period (one env step = one policy
+step = 3 server cycles, ending on a vision cycle) and the one-cycle action delay.
+``make_vec_env`` wraps them as Stable-Baselines3 ``VecEnv`` (in-process or split over
+worker processes for both cores).
+
+SprintEnv
+=========
+
+Observation
+    ``Box(-inf, inf, (D,), float32)``, D = 80 for types 0-3 (108 for type 4): the
+    layout of ``agent.observation`` (index table: ``agent.observation.layout_markdown``
+    and ``docs/observation.md``), target direction +x (orientation = heading error).
+    ``counter`` is the number of env steps since the episode started (0 at reset).
+Action
+    ``Box(-1, 1, (B,), float32)``, B = 20 (22 for type 4): one value per body joint in
+    ``RobotSpec.body_joint_names`` order, mapped to a target angle in the joint's range
+    and followed by P-control with k = 7 (``agent.action``).
+Start
+    PlayOn, ball at (0, 8) out of the way, robot at (-14, 0) facing +x (optionally with
+    beam noise and a heading spread), standing in the sprint start pose (all joints 0
+    except knees -60, hip pitch 30, ankle pitch 30, shoulder pitch -90, elbow yaw
+    L -90 / R +90; ``behaviors.keyframe.SPRINT_START_POSE``), at rest.
+Reward
+    ``r_t = x_t - x_{t-1}``: progress of the ground-truth torso x (m) over the env step.
+Termination
+    fall: torso z < 0.27 m; finish: torso x > 14 m. Truncation: ``time_limit_s``.
+Info at episode end
+    ``episode`` {r, l, t}, ``speed_mps`` (x progress / elapsed time), ``fell``,
+    ``finished``, ``distance_m`` (x progress), ``displacement_m`` (dx, dy),
+    ``sim_error`` (physics diverged: the episode is truncated, not a fall),
+    ``terminal_observation``.
+
+StopEnv
+=======
+
+Start
+    As the sprint, then the given sprint policy (ONNX, onnxruntime) runs for a random
+    time in [``run_min_s``, ``run_max_s``] (the paper's test range 0.42-1.80 s); the
+    stop policy then takes over. The sprint preludes run on extra robots of the same
+    world while the env slots are in their stop episodes (see ``StopEnv``), so the
+    stop agent never sees them and no robot state is paused or copied.
+Target pose
+    ``behaviors.learned.STOP_POSE``: the sprint start pose with the arms lowered, i.e.
+    elbow yaw 0 (arms hanging straight down, shoulder pitch -90; the runtime's choice).
+Reward
+    ``r_t = d_{t-1} - d_t + survive_bonus`` with ``d`` the Euclidean distance (deg) of
+    the 20 body joints to the target pose (ground-truth joint angles), plus 1 per
+    control step survived.
+Take-over
+    From ``takeover_after_s`` (1 s) after the hand-over, every cycle's body speeds are
+    ``(1 - w) * policy + w * P(target pose)`` with w ramping 0 -> 1 over
+    ``takeover_ramp_s`` (the runtime's ``behaviors.learned.Stop`` does the same).
+Termination
+    fall (torso z < 0.27 m); success after ``stable_for_s`` (2 s) *stable*: every body
+    joint within ``stable_joint_err_deg`` of the target and the torso angular speed
+    below ``stable_gyro_dps`` on every axis (the runtime's finish test,
+    ``behaviors.learned.Stop.is_finished``: 5 deg, 30 deg/s). Truncation: ``time_limit_s``.
+
+Arguments (both): ``robot_type``, ``num_envs``, ``seed``, the task config
+(``training.config.SprintConfig`` / ``StopConfig``) and ``RandomizationConfig``.
+
+Version history
+    v1: first version (observation layout ``agent.observation.OBS_LAYOUT_VERSION``).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from agent.robot import nao
+from behaviors.keyframe import SPRINT_START_POSE, pose_vector
+from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash
+from training.config import RandomizationConfig, SprintConfig, StopConfig
+from training.simloop import CONTROL_PERIOD_CYCLES, SimBatch
+
+log = logging.getLogger(__name__)
+
+ENV_VERSION = 1
+STEP_S = CONTROL_PERIOD_CYCLES * CYCLE_S
+BALL_OUT_OF_THE_WAY_M = (0.0, 8.0, 0.042)
+#: A torso moving more than this in one env step (0.06 s) means the physics blew up.
+MAX_STEP_TRAVEL_M = 1.0
+#: Larger observation magnitudes mean a diverged robot (jerk and df/dt legitimately reach ~1e4).
+OBS_LIMIT = 1e6
+
+
+class _MujocoWarnings:
+    """Counts MuJoCo's C-level warnings (instead of printing each one) and logs them at DEBUG."""
+
+    count = 0
+
+    def __call__(self, text: str) -> None:
+        type(self).count += 1
+        log.debug("mujoco: %s", text.strip())
+
+
+def install_mujoco_warning_counter() -> None:
+    """Route MuJoCo warnings of this process to ``log.debug`` (training floods them otherwise)."""
+    import mujoco
+
+    if not isinstance(mujoco.get_mju_user_warning(), _MujocoWarnings):
+        mujoco.set_mju_user_warning(_MujocoWarnings())
+
+
+def _sanitize(obs: np.ndarray) -> np.ndarray:
+    return np.clip(np.nan_to_num(obs, nan=0.0, posinf=OBS_LIMIT, neginf=-OBS_LIMIT), -OBS_LIMIT, OBS_LIMIT)
+
+
+def _pose(robot_type: int, pose: dict[str, float]) -> np.ndarray:
+    """A pose over all joints (layout order), head joints 0."""
+    return np.nan_to_num(pose_vector(nao(robot_type), pose), nan=0.0)
+
+
+def stop_pose_deg(robot_type: int) -> np.ndarray:
+    from behaviors.learned import STOP_POSE
+
+    return _pose(robot_type, STOP_POSE)
+
+
+class _BatchedTaskEnv:
+    """Shared plumbing: spaces, episode bookkeeping, auto-reset."""
+
+    render_mode: str | None = None
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(self, robot_type: int, num_envs: int, seed: int, rand: RandomizationConfig, n_robots: int | None = None) -> None:
+        self.robot_type = int(robot_type)
+        self.num_envs = int(num_envs)
+        self.rand = rand
+        self.sim = SimBatch(robot_type, num_envs if n_robots is None else n_robots, seed=seed, rand=rand)
+        self.sim.world.place_ball(BALL_OUT_OF_THE_WAY_M)
+        self.rng = np.random.default_rng(seed + 7)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.sim.act_dim,), np.float32)
+        n = self.num_envs
+        self.steps = np.zeros(n, np.int64)
+        self.ep_return = np.zeros(n)
+        self.start_x = np.zeros(n)
+        self.start_xy = np.zeros((n, 2))
+        self.ep_t0 = np.full(n, time.time())
+        self.sim_errors = 0  # robots whose physics diverged (episode ended, not counted as a fall)
+
+    @property
+    def robot(self):
+        return self.sim.robot
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if seed is not None:
+            self.rng = np.random.default_rng(seed + 7)
+            self.sim.rng = np.random.default_rng(seed)
+        install_mujoco_warning_counter()
+        self._reset_rows(np.ones(self.num_envs, bool))
+        self._last_obs = _sanitize(self._obs())
+        return self._last_obs
+
+    def _obs(self) -> np.ndarray:
+        return self.sim.observation(self.steps)
+
+    def _env_pos_m(self) -> np.ndarray:
+        """(num_envs, 3) ground-truth torso position of each env's robot."""
+        return self.sim.world.torso_pos_m()
+
+    def _reset_rows(self, mask: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _begin_episodes(self, mask: np.ndarray) -> None:
+        self.steps[mask] = 0
+        self.ep_return[mask] = 0.0
+        pos = self._env_pos_m()
+        self.start_x[mask] = pos[mask, 0]
+        self.start_xy[mask] = pos[mask, :2]
+        self.ep_t0[mask] = time.time()
+
+    def _diverged(self, pos_before_m: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """Robots whose simulation blew up this step (non-finite values or impossible motion)."""
+        pos = self._env_pos_m()
+        bad = ~np.isfinite(pos).all(axis=1) | (np.linalg.norm(pos - pos_before_m, axis=1) > MAX_STEP_TRAVEL_M) | (pos[:, 2] > 2.0)
+        bad |= ~np.isfinite(obs).all(axis=1) | (np.abs(obs) > OBS_LIMIT).any(axis=1)
+        if bad.any():
+            self.sim_errors += int(bad.sum())
+            log.debug("physics diverged for robots %s; ending their episodes", np.flatnonzero(bad).tolist())
+        return bad
+
+    def _finish(self, obs: np.ndarray, rew: np.ndarray, term: np.ndarray, trunc: np.ndarray, extra: dict[str, np.ndarray],
+                diverged: np.ndarray | None = None) -> tuple:
+        obs = _sanitize(obs)
+        if diverged is not None and diverged.any():
+            # Not the policy's doing and not an outcome to learn from: end the episode as a
+            # *truncation* bootstrapped from the last valid observation, with zero reward, so
+            # that blowing up the physics is neither punished nor (vs. falling) rewarded.
+            rew = np.where(diverged, 0.0, rew)
+            term = term & ~diverged
+            trunc = trunc | diverged
+            obs[diverged] = self._last_obs[diverged]
+            extra = dict(extra, sim_error=diverged)
+            for k in ("fell", "finished", "success"):
+                if k in extra:
+                    extra[k] = extra[k] & ~diverged
+        self.ep_return += rew
+        done = term | trunc
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if done.any():
+            pos = self._env_pos_m()
+            x = pos[:, 0]
+            now = time.time()
+            for i in np.flatnonzero(done):
+                elapsed = self.steps[i] * STEP_S
+                info = infos[i]
+                info["episode"] = {"r": float(self.ep_return[i]), "l": int(self.steps[i]), "t": round(now - self.ep_t0[i], 6)}
+                info["terminal_observation"] = obs[i].copy()
+                info["distance_m"] = float(x[i] - self.start_x[i])
+                info["displacement_m"] = (float(pos[i, 0] - self.start_xy[i, 0]), float(pos[i, 1] - self.start_xy[i, 1]))
+                info["speed_mps"] = float((x[i] - self.start_x[i]) / max(elapsed, STEP_S))
+                for k, v in extra.items():
+                    info[k] = v[i].item() if hasattr(v[i], "item") else v[i]
+                if info.get("sim_error"):
+                    del info["speed_mps"], info["distance_m"], info["displacement_m"]
+            self._reset_rows(done)
+            obs = obs.copy()
+            obs[done] = _sanitize(self._obs()[done])
+        self._last_obs = obs
+        return obs, rew.astype(np.float32), term, trunc, infos
+
+    def close(self) -> None:
+        pass
+
+
+class SprintEnv(_BatchedTaskEnv):
+    """Batched sprint task (see the module docstring)."""
+
+    def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: SprintConfig = SprintConfig(),
+                 rand: RandomizationConfig = RandomizationConfig()) -> None:
+        super().__init__(robot_type, num_envs, seed, rand)
+        self.cfg = cfg
+        self.start_pose_deg = _pose(robot_type, SPRINT_START_POSE)
+        self.max_steps = int(round(cfg.time_limit_s / STEP_S))
+
+    def _reset_rows(self, mask: np.ndarray) -> None:
+        n, c = self.num_envs, self.cfg
+        self.sim.reset_rows(mask, np.full(n, c.start_x_m), np.full(n, c.start_y_m), np.full(n, c.start_heading_deg), self.start_pose_deg)
+        self._begin_episodes(mask)
+
+    def step(self, actions: np.ndarray) -> tuple:
+        w, c = self.sim.world, self.cfg
+        pos0 = w.torso_pos_m()
+        self.sim.step_policy(actions)
+        self.steps += 1
+        pos = w.torso_pos_m()
+        rew = pos[:, 0] - pos0[:, 0]
+        fell = pos[:, 2] < c.fall_z_m
+        finished = pos[:, 0] > c.finish_x_m
+        term = fell | finished
+        trunc = (self.steps >= self.max_steps) & ~term
+        obs = self._obs()
+        return self._finish(obs, rew, term, trunc, {"fell": fell, "finished": finished}, self._diverged(pos0, obs))
+
+
+class StopEnv(_BatchedTaskEnv):
+    """Batched stop task (see the module docstring).
+
+    The world holds ``num_envs + pool`` robots: ``num_envs`` are in a stop episode (one
+    per env slot, driven by the agent), the others run their sprint prelude under the
+    sprint policy in the same (non-interacting) world. When a slot's episode ends its
+    robot goes back to the start and begins a new prelude, and the slot takes over the
+    prelude robot that is most due (reached its sampled run time; if none has, the one
+    closest to it -- counted in ``info["early_handover"]``). Preludes that fall, or run
+    past ``run_max_s`` unpicked, restart. No robot's physics is paused or transferred,
+    so every episode is an exact continuation of its sprint.
+    """
+
+    def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: StopConfig = StopConfig(),
+                 rand: RandomizationConfig = RandomizationConfig(), sprint_policy: Any = None, pool: int | None = None) -> None:
+        pool = (cfg.pool or num_envs) if pool is None else int(pool)
+        super().__init__(robot_type, num_envs, seed, rand, n_robots=num_envs + pool)
+        self.cfg = cfg
+        m = self.sim.n
+        self.start_pose_deg = _pose(robot_type, SPRINT_START_POSE)
+        self.target_deg = stop_pose_deg(robot_type)[self.sim.body_idx]
+        self.max_steps = int(round(cfg.time_limit_s / STEP_S))
+        self.takeover_steps = cfg.takeover_after_s / STEP_S
+        self.ramp_steps = max(cfg.takeover_ramp_s / STEP_S, 1e-9)
+        self.stable_steps_needed = int(round(cfg.stable_for_s / STEP_S))
+        self.run_max_steps = int(round(cfg.run_max_s / STEP_S))
+        self.sprint_policy = OnnxBatchPolicy(cfg.sprint_model) if sprint_policy is None else sprint_policy
+        self.slot_robot = np.arange(num_envs)
+        self.in_slot = np.zeros(m, bool)
+        self.robot_steps = np.zeros(m, np.int64)  # policy steps in the robot's current phase
+        self.run_target = np.zeros(m, np.int64)  # prelude length (steps) sampled for each robot
+        self.handover_speed_mps = np.zeros(m)
+        self.stable_steps = np.zeros(num_envs, np.int64)
+        self.prev_dist = np.zeros(num_envs)
+        self.early = np.zeros(num_envs, bool)
+
+    # --- robots
+    def _env_pos_m(self) -> np.ndarray:
+        return self.sim.world.torso_pos_m()[self.slot_robot]
+
+    def _obs(self) -> np.ndarray:
+        return self._all_obs()[self.slot_robot]
+
+    def _all_obs(self) -> np.ndarray:
+        return self.sim.observation(self.robot_steps)
+
+    def _start_preludes(self, robots: np.ndarray) -> None:
+        """Robots (bool mask over all robots) back to the start pose with a fresh run length."""
+        m = self.sim.n
+        if not robots.any():
+            return
+        self.sim.reset_rows(robots, np.full(m, -14.0), np.zeros(m), np.zeros(m), self.start_pose_deg)
+        self.robot_steps[robots] = 0
+        k = int(robots.sum())
+        self.run_target[robots] = np.rint(self.rng.uniform(self.cfg.run_min_s, self.cfg.run_max_s, k) / STEP_S).astype(np.int64)
+
+    def _joint_dist_deg(self) -> np.ndarray:
+        j = self.sim.world.joint_deg()[self.slot_robot][:, self.sim.body_idx]
+        return np.linalg.norm(j - self.target_deg, axis=1)
+
+    def _assign(self, slots: np.ndarray) -> None:
+        """Give each of ``slots`` (env indices) the most due prelude robot."""
+        for e in slots:
+            cand = np.flatnonzero(~self.in_slot)
+            due = self.robot_steps[cand] - self.run_target[cand]
+            r = int(cand[np.argmax(due)])
+            self.early[e] = due.max() < 0
+            self.in_slot[r] = True
+            self.slot_robot[e] = r
+            self.handover_speed_mps[r] = float(self.sim.world.torso_vel_mps()[r, 0])
+            self.robot_steps[r] = 0  # the stop counter starts at the hand-over
+        self.stable_steps[slots] = 0
+        self.prev_dist[slots] = self._joint_dist_deg()[slots]
+
+    def _advance(self, slot_actions: np.ndarray | None) -> None:
+        """One policy step of every robot: slots by ``slot_actions``, preludes by the sprint policy."""
+        m, sim = self.sim.n, self.sim
+        x = np.zeros((m, sim.act_dim))
+        pre = ~self.in_slot
+        if pre.any():
+            x[pre] = self.sprint_policy(self._all_obs()[pre])
+        if slot_actions is not None:
+            x[self.slot_robot] = slot_actions
+        w = np.zeros(m)
+        w[self.slot_robot] = np.clip((self.robot_steps[self.slot_robot] - self.takeover_steps) / self.ramp_steps, 0.0, 1.0)
+        sim.step_policy(x, blend=(w, np.broadcast_to(self.target_deg, (m, self.target_deg.size))))
+        self.robot_steps += 1
+        # preludes that fell or ran too long unpicked start over
+        pos = sim.world.torso_pos_m()
+        bad = pre & ((pos[:, 2] < self.cfg.fall_z_m) | (self.robot_steps > self.run_max_steps) | ~np.isfinite(pos).all(axis=1))
+        self._start_preludes(bad)
+
+    def _reset_rows(self, mask: np.ndarray) -> None:
+        """Slots in ``mask`` end their episode: their robots restart a prelude, the slots take due ones."""
+        if mask.all():  # (re)start of everything: all robots run preludes until enough are due
+            self.in_slot[:] = False
+            self._start_preludes(np.ones(self.sim.n, bool))
+            for _ in range(10 * self.run_max_steps):  # bounded: a poor sprint policy may keep falling
+                if ((self.robot_steps >= self.run_target) & ~self.in_slot).sum() >= self.num_envs:
+                    break
+                self._advance(None)
+        else:
+            old = self.slot_robot[mask]
+            self.in_slot[old] = False
+            back = np.zeros(self.sim.n, bool)
+            back[old] = True
+            self._start_preludes(back)
+        self._assign(np.flatnonzero(mask))
+        self._begin_episodes(mask)
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        self.in_slot[:] = False
+        return super().reset(seed)
+
+    def step(self, actions: np.ndarray) -> tuple:
+        c, sim = self.cfg, self.sim
+        pos0 = self._env_pos_m()
+        self._advance(np.asarray(actions))
+        self.steps += 1
+        r = self.slot_robot
+        z = sim.world.torso_pos_m()[r, 2]
+        dist = self._joint_dist_deg()
+        rew = (self.prev_dist - dist) + c.survive_bonus
+        self.prev_dist = dist
+        fell = z < c.fall_z_m
+        err = np.abs(sim.world.joint_deg()[r][:, sim.body_idx] - self.target_deg).max(axis=1)
+        still = np.degrees(np.abs(sim.world.torso_angvel_rad_s()[r])).max(axis=1) <= c.stable_gyro_dps
+        stable = (err <= c.stable_joint_err_deg) & still & ~fell
+        self.stable_steps = np.where(stable, self.stable_steps + 1, 0)
+        success = self.stable_steps >= self.stable_steps_needed
+        term = fell | success
+        trunc = (self.steps >= self.max_steps) & ~term
+        obs = self._obs()
+        extra = {"fell": fell, "success": success, "early_handover": self.early.copy(), "handover_speed_mps": self.handover_speed_mps[r].copy()}
+        return self._finish(obs, rew, term, trunc, extra, self._diverged(pos0, obs))
+
+
+class OnnxBatchPolicy:
+    """A deterministic ONNX policy (``agent-export`` output) over a batch: obs (N, D) -> x (N, B)."""
+
+    def __init__(self, path: str) -> None:
+        import onnxruntime as ort
+
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = 1
+        opts.inter_op_num_threads = 1
+        self.session = ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
+        self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.session.run(["action"], {"obs": np.asarray(obs, np.float32)})[0]
+
+
+# ---------------------------------------------------------------------- factories
+def make_batched_env(task: str, robot_type: int, num_envs: int, seed: int, task_cfg: Any, rand: RandomizationConfig) -> _BatchedTaskEnv:
+    """One batched env of ``task`` ("sprint" | "stop")."""
+    if task == "sprint":
+        return SprintEnv(robot_type, num_envs, seed, task_cfg, rand)
+    if task == "stop":
+        return StopEnv(robot_type, num_envs, seed, task_cfg, rand)
+    raise ValueError(f"unknown task {task!r}")
+
+
+def _factory(task: str, robot_type: int, task_cfg: Any, rand: RandomizationConfig, num_envs: int, seed: int) -> _BatchedTaskEnv:
+    return make_batched_env(task, robot_type, num_envs, seed, task_cfg, rand)
+
+
+def make_vec_env(task: str, robot_type: int, num_envs: int, n_workers: int, seed: int, task_cfg: Any, rand: RandomizationConfig):
+    """SB3 ``VecEnv``: ``n_workers`` processes (0 or 1 = in this process)."""
+    from training.vec import BatchedVecEnv, SubprocBatchedVecEnv
+
+    if n_workers <= 1:
+        return BatchedVecEnv(make_batched_env(task, robot_type, num_envs, seed, task_cfg, rand))
+    factory = functools.partial(_factory, task, robot_type, task_cfg, rand)
+    return SubprocBatchedVecEnv(factory, num_envs, n_workers=n_workers, seed=seed)
+
+
+def run_info(task: str, robot_type: int) -> dict[str, Any]:
+    """Facts about the agent/simulator a checkpoint must carry into the exported metadata."""
+    from agent.action import DEFAULT_K
+    from agent.observation import OBS_LAYOUT_VERSION, observation_size
+
+    robot = nao(robot_type)
+    return {
+        "env_version": ENV_VERSION,
+        "obs_layout_version": str(OBS_LAYOUT_VERSION),
+        "obs_dim": observation_size(robot),
+        "joint_order": list(robot.body_joint_names),
+        "k": float(DEFAULT_K),
+        "action_period_cycles": CONTROL_PERIOD_CYCLES,
+        "physics_hash": config_hash(DEFAULT_PHYSICS),
+        "zpredictor": "",
+        "orientation_bias_deg": 0.0,
+    }
