@@ -28,7 +28,7 @@ from agent.perception import Perception, PerceptionBatch
 from agent.protocol.errors import ProtocolError
 from agent.robot import RobotSpec
 from agent.scheduler import Scheduler
-from agent.worldmodel import WorldModel, WorldState, heading_to_point_deg, with_target
+from agent.worldmodel import WorldModel, WorldState, ZPredictor, heading_to_point_deg, with_target
 from agent.scheduler import Plan
 from behaviors.base import BehaviorContext, BuildOptions, MotorCommand
 from behaviors.registry import BehaviorRegistry, create_registry
@@ -260,11 +260,30 @@ def build_loop(robot: RobotSpec, init: InitResult, *, behavior: str, target_m: t
     registry.spec(behavior)  # UnknownBehavior early, with the list of names
     options = BuildOptions(robot=robot, models_dir=models_dir)
     scheduler = Scheduler(registry, options, Plan(behavior=behavior, target_m=target_m))
-    scheduler.behavior(behavior)  # load the model now: a missing one is reported before the run
-    if behavior == "sprint":
-        scheduler.behavior("stop")
+    main = scheduler.behavior(behavior)  # load the model now: a missing one is reported before the run
+    others = [scheduler.behavior("stop")] if behavior == "sprint" else []
+    world_model = WorldModel(robot, z_predictor=select_z_predictor(main, others), team_side=init.side)
     return ControlLoop(robot, scheduler, side=init.side, unum=init.unum, target_m=target_m, formation_m=formation_m,
-                       observation_builder=default_observation_builder())
+                       observation_builder=default_observation_builder(), world_model=world_model)
+
+
+def select_z_predictor(main: object, others: list[object] = ()) -> ZPredictor | None:
+    """The torso-height predictor of the main learned behaviour (its policy metadata's
+    ``zpredictor``), None (leg kinematics, logged once) when it names none or is not learned.
+    A different predictor of a secondary behaviour (``stop`` after ``sprint``) is warned about:
+    the world model has one predictor."""
+    zp = getattr(main, "z_predictor", None)
+    policy = getattr(main, "policy", None)
+    if policy is not None and zp is None:
+        log.info("%s names no z-predictor: torso height from leg kinematics", policy.path)
+    for other in others:
+        o_policy = getattr(other, "policy", None)
+        if o_policy is None or policy is None:
+            continue
+        if o_policy.metadata.zpredictor.strip() != policy.metadata.zpredictor.strip():
+            log.warning("%s was trained with z-predictor %r, the world model uses %r (of %s)", o_policy.path,
+                        o_policy.metadata.zpredictor, policy.metadata.zpredictor, policy.path)
+    return zp
 
 
 def default_observation_builder() -> Callable[[WorldState, RobotSpec], ObservationFn] | None:

@@ -8,7 +8,9 @@ cycle, clipped to +-7.03 deg per cycle, sent as rad/s. The observation comes fro
 ``counter`` is the number of policy steps since the behaviour started.
 
 Models: ``models/<name>_type<T>.onnx``; building the behaviour raises ``ModelError``
-when the model is missing or made for something else.
+when the model is missing or made for something else, or when the z-predictor its
+metadata names (``zpredictor``, a file in the model's folder) is missing or corrupt.
+``z_predictor`` is then the predictor the world model must use (None: leg kinematics).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import numpy as np
 
 from agent.action import speeds_from_targets, targets_from_action
 from agent.policy.onnx_policy import OnnxPolicy, load_policy, model_path
+from agent.policy.zpredictor import load_policy_zpredictor
+from agent.worldmodel.zpredictor import ZPredictor
 from behaviors.base import (MAX_STEP_DEG, Behavior, BehaviorContext, BuildOptions,
                             MotorCommand, p_control_rad_s)
 from behaviors.keyframe import SPRINT_START_POSE, pose_vector
@@ -35,6 +39,7 @@ class LearnedBehavior(Behavior):
             policy = load_policy(path, self.robot, behavior=self.name)
         self.policy = policy
         meta = policy.metadata
+        self.z_predictor: ZPredictor | None = load_policy_zpredictor(meta, policy.path, self.robot)
         self.k = meta.k
         self.period = max(1, meta.action_period_cycles)
         self._body_idx = np.array([self.robot.joint_index(n) for n in meta.joint_order])

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 from dataclasses import dataclass
 
 import mujoco
@@ -43,6 +44,20 @@ _TRAINER_TEAMS = {"Left": 0, "Right": 1}
 
 def _frame(text: str) -> bytes:
     return encode_frame(text.encode("ascii", errors="replace"))
+
+
+@dataclass(frozen=True)
+class TrainingPlacement:
+    """A training-env reset of one agent's robot (``Game.request_training_placement``)."""
+
+    unum: int
+    side: str  # "left" | "right"
+    x_m: float  # world frame
+    y_m: float
+    facing_deg: float  # 0 = +x
+    pose_deg: tuple[float, ...]  # the robot's joint_names order
+    ball_pos_m: tuple[float, float, float] | None = None
+    noise_seed: int | None = None  # None: the game's seed
 
 
 @dataclass
@@ -87,6 +102,12 @@ class Game:
         self._ball_vel = np.zeros(3)
         self._rebuilds = 0
         self._index: _WorldIndex | None = None
+        self._placements: list[TrainingPlacement] = []  # requested (any thread)
+        self._placements_lock = threading.Lock()
+        self._armed: list[TrainingPlacement] = []  # taken at this cycle's pre-physics pass
+        #: noise of the seen players' parts: its own stream, so that a robot's landmark and
+        #: line noise does not depend on how many robots are on the field (batched parity)
+        self._player_rng = np.random.default_rng([self.seed, 3])
 
     # ------------------------------------------------------------------ world bookkeeping
     def _body_of(self, state: AgentState) -> int | None:
@@ -251,7 +272,10 @@ class Game:
 
     # ------------------------------------------------------------------ pre-physics
     def pre_physics(self, states: list[AgentState]) -> None:
-        """Execute pending scene, init and beam requests (the real pre-physics pass)."""
+        """Execute pending scene, init and beam requests (the real pre-physics pass); arm the
+        training placements requested so far (applied after this cycle's step)."""
+        with self._placements_lock:
+            self._armed, self._placements = self._armed + self._placements, []
         new = [s for s in states if s.pending_scene is not None and s.robot_type is None]
         if new:
             bodies = list(self.bodies)
@@ -343,10 +367,67 @@ class Game:
                 mujoco.mj_kinematics(w.model, w.data)
             for ev in act.events:
                 log.info("referee: %s", ev)
+            self._apply_training_placements()
         else:  # no agent body: only the clock runs
             self.referee.state.tick(self.referee.cfg)
         self.cycle += 1
         self.time_s = round(self.cycle * self.cycle_s, 6)
+
+    # ------------------------------------------------------------------ training placement
+    def request_training_placement(self, placement: TrainingPlacement) -> None:
+        """Queue a training-env reset (thread-safe; an extension, not a SimSpark command).
+
+        Taken at the pre-physics pass of the next cycle (i.e. after the server read every
+        agent's reply of that cycle: in sync mode, a request made before the agent sends its
+        reply to message M_j is placed after the step that reply drives, and M_{j+2} is the
+        placement message) and applied after that cycle's physics step, so its message is the
+        placed robot at rest, exactly as ``training.simloop.SimBatch.reset_rows`` perceives
+        it: ``simulator.placement.place_standing`` (pose, standing height, sensors and solver
+        state reset, joint commands zeroed), the ball still at ``ball_pos_m``, the agent's
+        vision phase moved on so that this message has vision (the batched reset's is a
+        vision cycle), and the robot's vision noise restarted as in a fresh
+        ``World(seed=noise_seed)`` holding only this robot: calibration offset first, then
+        the per-vision-cycle noise. (With several robots on the field the World draws their
+        noise from one shared stream: per-robot streams need a World change.)"""
+        with self._placements_lock:
+            self._placements.append(placement)
+
+    def _apply_training_placements(self) -> None:
+        todo, self._armed = self._armed, []
+        for req in todo:
+            k = next((i for i, b in enumerate(self.bodies) if b.state.unum == req.unum and b.state.side == req.side), None)
+            if k is None:
+                log.warning("training placement: no agent %s #%d", req.side, req.unum)
+                continue
+            self._training_place(k, req)
+
+    def _training_place(self, k: int, req: TrainingPlacement) -> None:
+        from simulator.placement import PLACE_CLEARANCE_M, place_ball_at_rest, place_standing, standing_torso_z_m
+        from simulator.session import SYNC_WARMUP_CYCLES, VISION_INTERVAL_CYCLES
+        from simulator.vision import draw_calibration_offset
+
+        w, spec, s = self.world, self.world.specs[k], self.bodies[k].state
+        own = np.asarray(req.pose_deg, float)
+        pose = np.zeros(len(w.layout.joint_names))
+        for c, name in enumerate(w.layout.joint_names):
+            if name in spec.joint_names:
+                pose[c] = own[spec.joint_names.index(name)]
+        z = standing_torso_z_m(spec, own) + PLACE_CLEARANCE_M
+        place_standing(w, k, req.x_m, req.y_m, req.facing_deg, pose, z)
+        if req.ball_pos_m is not None:
+            place_ball_at_rest(w, req.ball_pos_m)
+        mujoco.mj_kinematics(w.model, w.data)
+        s.cycles += (-s.cycles) % VISION_INTERVAL_CYCLES
+        while s.cycles < SYNC_WARMUP_CYCLES:  # must not re-enter the sync warm-up
+            s.cycles += VISION_INTERVAL_CYCLES
+        rng = np.random.default_rng(self.seed if req.noise_seed is None else req.noise_seed)
+        w.cal_offset_m[k] = draw_calibration_offset(rng, 1)[0]
+        w.rng = rng
+        if w.n > 1:
+            log.info("training placement of %s #%d: %d robots share the World's vision noise stream", req.side,
+                     req.unum, w.n)
+        log.info("training placement: %s #%d at (%.2f, %.2f) facing %.1f deg", req.side, req.unum, req.x_m, req.y_m,
+                 req.facing_deg)
 
     def take_kicked_agents(self) -> list[int]:
         """Agent ids the trainer killed since the last call."""
@@ -389,11 +470,10 @@ class Game:
                 for row, k in enumerate(teamed):
                     own[k] = row
             w.last_vision = None
-            batch = w.perceive(players=players, own_index=own)
+            batch = w.perceive()  # landmarks, lines, ball: the World's noise stream, as in training
             seen_rows: dict[int, list] = {}
-            if w.last_vision is not None:
-                for row, k in enumerate(w.last_vision["robots"]):
-                    seen_rows[int(k)] = w.last_vision["players"][row]
+            if w.last_vision is not None and players is not None:
+                seen_rows = self._seen_players(w, np.asarray(w.last_vision["robots"]), players, own)
             cheat = None
             if self.vision_cheats:
                 sign = np.array([-1.0 if b.state.side == "right" else 1.0 for b in self.bodies])
@@ -420,6 +500,14 @@ class Game:
         for s in states:
             s.cycles += 1
         return out
+
+    def _seen_players(self, w, idx: np.ndarray, players, own: np.ndarray) -> dict[int, list]:
+        """Seen robots' parts for the observers ``idx``, with the game's own noise stream."""
+        from simulator.vision import observe
+
+        obs = observe(w.head_pos_m()[idx], w.head_rotation()[idx], w.ball_pos_m(), self._player_rng,
+                      w.cal_offset_m[idx], w.vision_noise, players=players, own_index=own[idx])
+        return {int(k): obs["players"][row] for row, k in enumerate(idx)}
 
     # ------------------------------------------------------------------ monitor / trainer
     def _monitor_state(self) -> tuple[MonitorGameState, np.ndarray, list[MonitorRobot]]:

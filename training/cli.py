@@ -3,6 +3,11 @@
     agent-train sprint --robot-type 0 --steps 200000000 --out runs/sprint_type0
     agent-train sprint --robot-type 0 --steps 200000000 --out runs/sprint_type0 --resume runs/sprint_type0
     agent-train stop --robot-type 0 --steps 40000000 --out runs/stop_type0 --sprint-model models/sprint_type0.onnx
+    agent-train sprint --out runs/sprint_zp --zpredictor models/zpredictor_type0.json
+
+``--zpredictor`` makes the envs' world model use that fitted torso-height predictor; the
+run records its file name, and ``agent-export`` names it in the policy metadata and copies
+the file next to the ONNX model (where the runtime looks for it).
 
 ``--steps`` is the run's total target (a resumed run trains the remainder). A SIGTERM
 or Ctrl-C writes a final checkpoint before exiting.
@@ -37,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="simulation processes (default 2; 0 = in-process)")
     p.add_argument("--n-steps", type=int, default=None, help="rollout length per env (default: 4096 / envs, at least 1 rollout of 4096)")
     p.add_argument("--sprint-model", type=Path, default=None, help="stop task: ONNX sprint policy run before the hand-over")
+    p.add_argument("--zpredictor", type=Path, default=None,
+                   help="fitted z-predictor JSON (training.zpredictor) for the world model's torso height "
+                        "(default: leg kinematics, or the resumed run's); the export names it in the metadata")
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     p.add_argument("--randomize", type=str, default="", help="JSON dict of training.config.RandomizationConfig fields")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
@@ -69,6 +77,13 @@ def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[An
     return ppo, task, rand
 
 
+def _zpredictor_file(args: argparse.Namespace, state: dict[str, Any] | None) -> str:
+    """The z-predictor file of this run: ``--zpredictor``, else the resumed run's, else "" (leg kinematics)."""
+    if args.zpredictor is not None:
+        return str(args.zpredictor)
+    return str(state.get("zpredictor_path", "")) if state else ""
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -95,7 +110,17 @@ def main(argv: list[str] | None = None) -> int:
     done_steps = int(state["steps"]) if state else 0
     wall_offset = float(state["wall_time_s"]) if state else 0.0
 
-    venv = make_vec_env(args.task, robot_type, ppo_cfg.n_envs, ppo_cfg.n_workers if (args.workers is None or args.workers > 0) else 0, args.seed + done_steps, task_cfg, rand_cfg)
+    zpredictor = _zpredictor_file(args, state)
+    if zpredictor:
+        from agent.worldmodel.zpredictor import LinearZPredictor, ZPredictorFileError
+
+        try:
+            LinearZPredictor.load(zpredictor)  # fail before the workers start
+        except ZPredictorFileError as e:
+            log.error("%s", e)
+            return 2
+    venv = make_vec_env(args.task, robot_type, ppo_cfg.n_envs, ppo_cfg.n_workers if (args.workers is None or args.workers > 0) else 0,
+                        args.seed + done_steps, task_cfg, rand_cfg, zpredictor=zpredictor)
     tb_dir = str(out / "tb")
     if state is not None:
         model = load_learner(checkpoint_dir(args.resume), venv, tb_dir)
@@ -110,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         "task_config": to_dict(task_cfg),
         "randomization": to_dict(rand_cfg),
         "commands": commands,
-        **run_info(args.task, robot_type),
+        **run_info(args.task, robot_type, zpredictor),
     }
     if state is not None and state.get("physics_hash") and state["physics_hash"] != base_state["physics_hash"]:
         log.warning("the simulator physics changed since this checkpoint (%s -> %s): the policy continues "

@@ -62,7 +62,9 @@ Termination
     ``behaviors.learned.Stop.is_finished``: 5 deg, 30 deg/s). Truncation: ``time_limit_s``.
 
 Arguments (both): ``robot_type``, ``num_envs``, ``seed``, the task config
-(``training.config.SprintConfig`` / ``StopConfig``) and ``RandomizationConfig``.
+(``training.config.SprintConfig`` / ``StopConfig``), ``RandomizationConfig`` and
+``zpredictor`` (a fitted ``LinearZPredictor`` file for the world model's torso height;
+"" = leg kinematics; ``agent-train --zpredictor``).
 
 Version history
     v1: first version (observation layout ``agent.observation.OBS_LAYOUT_VERSION``).
@@ -73,12 +75,14 @@ from __future__ import annotations
 import functools
 import logging
 import time
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from agent.robot import nao
+from agent.worldmodel.zpredictor import LinearZPredictor
 from behaviors.keyframe import SPRINT_START_POSE, pose_vector
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash
 from training.config import RandomizationConfig, SprintConfig, StopConfig
@@ -113,6 +117,12 @@ def install_mujoco_warning_counter() -> None:
         mujoco.set_mju_user_warning(_MujocoWarnings())
 
 
+def load_zpredictor(path: str, robot_type: int) -> LinearZPredictor | None:
+    """The fitted z-predictor at ``path`` for the envs' world model (None for "": leg kinematics).
+    The runtime loads the same file (named in the exported metadata) with the same class."""
+    return LinearZPredictor.load(path, nao(robot_type)) if path else None
+
+
 def _sanitize(obs: np.ndarray) -> np.ndarray:
     return np.clip(np.nan_to_num(obs, nan=0.0, posinf=OBS_LIMIT, neginf=-OBS_LIMIT), -OBS_LIMIT, OBS_LIMIT)
 
@@ -134,11 +144,14 @@ class _BatchedTaskEnv:
     render_mode: str | None = None
     metadata: dict[str, Any] = {"render_modes": []}
 
-    def __init__(self, robot_type: int, num_envs: int, seed: int, rand: RandomizationConfig, n_robots: int | None = None) -> None:
+    def __init__(self, robot_type: int, num_envs: int, seed: int, rand: RandomizationConfig, n_robots: int | None = None,
+                 zpredictor: str = "") -> None:
         self.robot_type = int(robot_type)
         self.num_envs = int(num_envs)
         self.rand = rand
-        self.sim = SimBatch(robot_type, num_envs if n_robots is None else n_robots, seed=seed, rand=rand)
+        self.zpredictor = str(zpredictor or "")
+        self.sim = SimBatch(robot_type, num_envs if n_robots is None else n_robots, seed=seed, rand=rand,
+                            z_predictor=load_zpredictor(self.zpredictor, robot_type))
         self.sim.world.place_ball(BALL_OUT_OF_THE_WAY_M)
         self.rng = np.random.default_rng(seed + 7)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
@@ -240,8 +253,8 @@ class SprintEnv(_BatchedTaskEnv):
     """Batched sprint task (see the module docstring)."""
 
     def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: SprintConfig = SprintConfig(),
-                 rand: RandomizationConfig = RandomizationConfig()) -> None:
-        super().__init__(robot_type, num_envs, seed, rand)
+                 rand: RandomizationConfig = RandomizationConfig(), zpredictor: str = "") -> None:
+        super().__init__(robot_type, num_envs, seed, rand, zpredictor=zpredictor)
         self.cfg = cfg
         self.start_pose_deg = _pose(robot_type, SPRINT_START_POSE)
         self.max_steps = int(round(cfg.time_limit_s / STEP_S))
@@ -280,9 +293,10 @@ class StopEnv(_BatchedTaskEnv):
     """
 
     def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: StopConfig = StopConfig(),
-                 rand: RandomizationConfig = RandomizationConfig(), sprint_policy: Any = None, pool: int | None = None) -> None:
+                 rand: RandomizationConfig = RandomizationConfig(), sprint_policy: Any = None, pool: int | None = None,
+                 zpredictor: str = "") -> None:
         pool = (cfg.pool or num_envs) if pool is None else int(pool)
-        super().__init__(robot_type, num_envs, seed, rand, n_robots=num_envs + pool)
+        super().__init__(robot_type, num_envs, seed, rand, n_robots=num_envs + pool, zpredictor=zpredictor)
         self.cfg = cfg
         m = self.sim.n
         self.start_pose_deg = _pose(robot_type, SPRINT_START_POSE)
@@ -420,31 +434,38 @@ class OnnxBatchPolicy:
 
 
 # ---------------------------------------------------------------------- factories
-def make_batched_env(task: str, robot_type: int, num_envs: int, seed: int, task_cfg: Any, rand: RandomizationConfig) -> _BatchedTaskEnv:
-    """One batched env of ``task`` ("sprint" | "stop")."""
+def make_batched_env(task: str, robot_type: int, num_envs: int, seed: int, task_cfg: Any, rand: RandomizationConfig,
+                     zpredictor: str = "") -> _BatchedTaskEnv:
+    """One batched env of ``task`` ("sprint" | "stop"); ``zpredictor``: fitted z-predictor file ("" = leg kinematics)."""
     if task == "sprint":
-        return SprintEnv(robot_type, num_envs, seed, task_cfg, rand)
+        return SprintEnv(robot_type, num_envs, seed, task_cfg, rand, zpredictor=zpredictor)
     if task == "stop":
-        return StopEnv(robot_type, num_envs, seed, task_cfg, rand)
+        return StopEnv(robot_type, num_envs, seed, task_cfg, rand, zpredictor=zpredictor)
     raise ValueError(f"unknown task {task!r}")
 
 
-def _factory(task: str, robot_type: int, task_cfg: Any, rand: RandomizationConfig, num_envs: int, seed: int) -> _BatchedTaskEnv:
-    return make_batched_env(task, robot_type, num_envs, seed, task_cfg, rand)
+def _factory(task: str, robot_type: int, task_cfg: Any, rand: RandomizationConfig, num_envs: int, seed: int,
+             zpredictor: str = "") -> _BatchedTaskEnv:
+    return make_batched_env(task, robot_type, num_envs, seed, task_cfg, rand, zpredictor=zpredictor)
 
 
-def make_vec_env(task: str, robot_type: int, num_envs: int, n_workers: int, seed: int, task_cfg: Any, rand: RandomizationConfig):
+def make_vec_env(task: str, robot_type: int, num_envs: int, n_workers: int, seed: int, task_cfg: Any, rand: RandomizationConfig,
+                 zpredictor: str = ""):
     """SB3 ``VecEnv``: ``n_workers`` processes (0 or 1 = in this process)."""
     from training.vec import BatchedVecEnv, SubprocBatchedVecEnv
 
     if n_workers <= 1:
-        return BatchedVecEnv(make_batched_env(task, robot_type, num_envs, seed, task_cfg, rand))
-    factory = functools.partial(_factory, task, robot_type, task_cfg, rand)
+        return BatchedVecEnv(make_batched_env(task, robot_type, num_envs, seed, task_cfg, rand, zpredictor=zpredictor))
+    factory = functools.partial(_factory, task, robot_type, task_cfg, rand, zpredictor=zpredictor)
     return SubprocBatchedVecEnv(factory, num_envs, n_workers=n_workers, seed=seed)
 
 
-def run_info(task: str, robot_type: int) -> dict[str, Any]:
-    """Facts about the agent/simulator a checkpoint must carry into the exported metadata."""
+def run_info(task: str, robot_type: int, zpredictor: str = "") -> dict[str, Any]:
+    """Facts about the agent/simulator a checkpoint must carry into the exported metadata.
+
+    ``zpredictor`` (the file the envs' world model used) goes in as its file name
+    (``zpredictor``, what the metadata names: a file in the model's folder) and its path
+    (``zpredictor_path``, which ``agent-export`` copies next to the ONNX file)."""
     from agent.action import DEFAULT_K
     from agent.observation import OBS_LAYOUT_VERSION, observation_size
 
@@ -457,6 +478,7 @@ def run_info(task: str, robot_type: int) -> dict[str, Any]:
         "k": float(DEFAULT_K),
         "action_period_cycles": CONTROL_PERIOD_CYCLES,
         "physics_hash": config_hash(DEFAULT_PHYSICS),
-        "zpredictor": "",
+        "zpredictor": Path(zpredictor).name if zpredictor else "",
+        "zpredictor_path": str(Path(zpredictor).resolve()) if zpredictor else "",
         "orientation_bias_deg": 0.0,
     }

@@ -129,8 +129,26 @@ def export_onnx(checkpoint: Path, out_path: Path, orientation_bias_deg: float | 
         entry.key, entry.value = key, value
     onnx.checker.check_model(model)
     onnx.save(model, str(out_path))
+    _ship_zpredictor(state, out_path)
     log.info("exported %s (%d steps) -> %s", ckpt, meta.training["steps"], out_path)
     return meta
+
+
+def _ship_zpredictor(state: dict[str, Any], out_path: Path) -> None:
+    """Copy the run's z-predictor next to the exported model (the metadata names it there)."""
+    import shutil
+
+    name, src = str(state.get("zpredictor", "")), str(state.get("zpredictor_path", ""))
+    if not name:
+        return
+    dst = out_path.parent / name
+    if dst.is_file():
+        return
+    if not src or not Path(src).is_file():
+        log.warning("the policy names z-predictor %s but it is neither next to %s nor at %r: copy it there", name, out_path, src)
+        return
+    shutil.copyfile(src, dst)
+    log.info("copied z-predictor %s -> %s", src, dst)
 
 
 def read_metadata(onnx_path: Path) -> PolicyMetadata:

@@ -33,9 +33,11 @@ from agent.action import DEFAULT_K, TargetHold
 from agent.observation import OBS_LAYOUT_VERSION, build_observation, observation_size
 from agent.perception import PLAY_MODES, PerceptionBatch
 from agent.robot import RobotSpec, nao
-from agent.worldmodel import LegKinematicsZ, WorldModel, WorldState, ZFeatures, ZPredictor
+from agent.protocol.rounding import round_like_text
+from agent.worldmodel import WorldModel, WorldState, ZPredictor
 from agent.worldmodel.state import reset_robots
 from simulator.physics_config import DEFAULT_PHYSICS, PhysicsConfig, config_hash
+from simulator.placement import PLACE_CLEARANCE_M, clear_solver_state, place_standing, standing_torso_z_m
 from simulator.world import World
 from training.config import RandomizationConfig
 
@@ -45,10 +47,13 @@ log = logging.getLogger(__name__)
 CONTROL_PERIOD_CYCLES = 3
 #: Physics steps run with the previous reply between a perception and its reply (§3.2).
 ACTION_DELAY_CYCLES = 1
-#: Extra clearance when placing a robot on its soles, m.
-PLACE_CLEARANCE_M = 0.002
 #: One unit of the server's 2-decimal printing (sensor noise is given in these).
 QUANTUM = 0.01
+#: Decimals of the joint speeds in the agent's command text (``agent.protocol.joint_speed_command``).
+SPEED_DECIMALS = 4
+
+__all__ = ["ACTION_DELAY_CYCLES", "CONTROL_PERIOD_CYCLES", "PLACE_CLEARANCE_M", "QUANTUM", "SPEED_DECIMALS", "SimBatch",
+           "merge_states", "standing_torso_z_m", "unsupported_randomization"]
 
 _OBS_TAKES_COUNTER = "counter" in inspect.signature(build_observation).parameters
 
@@ -61,15 +66,6 @@ def merge_states(mask: np.ndarray, new: WorldState, old: WorldState) -> WorldSta
         m = np.asarray(mask).reshape((-1,) + (1,) * (a.ndim - 1))
         out[name] = np.where(m, a, b)
     return WorldState(**out)
-
-
-def standing_torso_z_m(robot: RobotSpec, pose_deg: np.ndarray, z_predictor: ZPredictor | None = None) -> float:
-    """Torso-centre height that puts the lowest sole corner on the ground, torso upright."""
-    zp = z_predictor or LegKinematicsZ(robot)
-    j = np.asarray(pose_deg, float)[None]
-    n_s = len(robot.force_sensors)
-    f = ZFeatures(j, np.eye(3)[None], np.zeros((1, 3)), np.array([[0.0, 0.0, 9.81]]), np.zeros((1, n_s), bool), np.zeros((1, n_s, 3)), np.zeros((1, n_s, 3)))
-    return float(zp.predict(f)[0])
 
 
 def unsupported_randomization(rand: RandomizationConfig) -> list[str]:
@@ -175,13 +171,8 @@ class SimBatch:
             self.delay[i] = ACTION_DELAY_CYCLES + g.integers(0, r.extra_latency_cycles + 1)
 
     def _clear_solver_state(self, i: int) -> None:
-        """Forget robot ``i``'s solver warm start and applied forces (a diverged robot's NaNs
-        would otherwise survive the placement and poison the next solve)."""
-        d, dof = self.world.data, self._dofs[i]
-        d.qacc_warmstart[dof] = 0.0
-        d.qacc[dof] = 0.0
-        d.qfrc_applied[dof] = 0.0
-        d.xfrc_applied[np.array(self._bodies[i])] = 0.0
+        """Forget robot ``i``'s solver warm start and applied forces (``simulator.placement``)."""
+        clear_solver_state(self.world, self._dofs[i], np.array(self._bodies[i]))
 
     def _corrupt(self, p: PerceptionBatch) -> PerceptionBatch:
         """Apply the sensor-side randomisation to a perception (in place)."""
@@ -225,13 +216,11 @@ class SimBatch:
             if r.heading_deg > 0:
                 f += g.uniform(-r.heading_deg, r.heading_deg)
             self._randomize_physics(i)
-            self._clear_solver_state(i)
             key = pose[i].tobytes()
             if key not in self._standing_z:
                 self._standing_z[key] = standing_torso_z_m(self.robot, pose[i]) + PLACE_CLEARANCE_M
-            z = self._standing_z[key]
-            self.world.set_joint_pose(i, pose[i])
-            self.world.place_facing(i, x, y, z, f, keep_joints=True)
+            # the server's training placement runs the same function (observation parity)
+            place_standing(self.world, i, x, y, f, pose[i], self._standing_z[key], self._dofs[i], np.array(self._bodies[i]))
         # the robot holds the pose until the policy acts: replies = P-control to the pose
         body_pose = pose[:, self.body_idx]
         self.hold.targets_deg[mask] = body_pose[mask]
@@ -252,7 +241,7 @@ class SimBatch:
             lim = np.array([j.max_speed_rad_s for j in self.robot.joints])[None] * self.speed_scale[:, None]
             cmd = np.clip(cmd, -lim, lim)
         self._hist = np.roll(self._hist, 1, axis=0)
-        self._hist[0] = cmd
+        self._hist[0] = round_like_text(cmd, SPEED_DECIMALS)  # what the server parses from the agent's text
 
     def step_policy(self, x: np.ndarray | None, mask: np.ndarray | None = None, blend: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Three server cycles with new targets from ``x`` (N, B) for the robots in ``mask``.

@@ -19,7 +19,8 @@ Pipeline (``collect`` then ``fit``):
    AIC = n ln(RSS/n) + 2k, n = *effective* samples, see ``stepwise_aic``), at most
    ``max_features``.
 5. **Least squares** on the selected features, refined by IRLS towards least absolute
-   error; saved as JSON (``LinearZPredictor``, loadable by the runtime: numpy only).
+   error; saved as JSON (``agent.worldmodel.zpredictor.LinearZPredictor``: the runtime's
+   numpy-only evaluator, imported here, not copied).
 
 Phases (ground truth): *falling* = torso tilt > 25 deg; *flight* = no foot contact;
 *running* = horizontal torso speed > 0.3 m/s; *standing* = the rest.
@@ -43,93 +44,17 @@ import numpy as np
 
 from agent.robot import RobotSpec, nao
 from agent.worldmodel import LegKinematicsZ, ZFeatures
+from agent.worldmodel.zpredictor import LINEAR_FORMAT, LinearZPredictor, base_variables, feature_matrix
+
+__all__ = ["FORMAT", "LinearZPredictor", "ZData", "base_variables", "candidates", "collect", "feature_matrix", "fit",
+           "least_absolute", "mae_by_phase", "main", "stepwise_aic"]
 
 log = logging.getLogger(__name__)
 
-FORMAT = "robocup-zpredictor/1"
+FORMAT = LINEAR_FORMAT  # the evaluator (and its file format) lives in agent.worldmodel.zpredictor
 PHASES = ("standing", "running", "flight", "falling")
 FALL_TILT_DEG = 25.0
 RUN_SPEED_MPS = 0.3
-
-
-# ------------------------------------------------------------------ base variables
-def base_variables(robot: RobotSpec, f: ZFeatures, legkin: LegKinematicsZ | None = None) -> tuple[list[str], np.ndarray]:
-    """(names, (N, V) matrix) of the base variables of ``f``."""
-    names: list[str] = []
-    cols: list[np.ndarray] = []
-    jn = robot.joint_names
-    for j in robot.body_joint_names:
-        names.append(f"joint:{j}")
-        cols.append(f.joint_deg[:, jn.index(j)])
-    for k, a in enumerate("xyz"):
-        names.append(f"up:{a}")
-        cols.append(f.torso_rot[:, 2, k])
-    for k, a in enumerate("xyz"):
-        names.append(f"gyro:{a}")
-        cols.append(f.gyro_dps[:, k])
-    for k, a in enumerate("xyz"):
-        names.append(f"acc:{a}")
-        cols.append(f.acc_mps2[:, k])
-    for s, sensor in enumerate(robot.force_sensors):
-        names.append(f"contact:{sensor}")
-        cols.append(f.force_contact[:, s].astype(float))
-        for k, a in enumerate("xyz"):
-            names.append(f"fc:{sensor}:{a}")
-            cols.append(f.force_c_m[:, s, k])
-        for k, a in enumerate("xyz"):
-            names.append(f"ff:{sensor}:{a}")
-            cols.append(f.force_f_n[:, s, k])
-    names.append("legkin")
-    cols.append((legkin or LegKinematicsZ(robot)).predict(f))
-    return names, np.stack(cols, axis=1)
-
-
-def feature_matrix(names: list[str], base_names: list[str], base: np.ndarray) -> np.ndarray:
-    """Columns for feature names ``a`` or ``a*b`` over the base variables."""
-    index = {n: i for i, n in enumerate(base_names)}
-    out = np.empty((base.shape[0], len(names)))
-    for c, name in enumerate(names):
-        parts = name.split("*")
-        col = base[:, index[parts[0]]].copy()
-        for p in parts[1:]:
-            col *= base[:, index[p]]
-        out[:, c] = col
-    return out
-
-
-class LinearZPredictor:
-    """``ZPredictor`` of a saved fit: z = intercept + sum_i coef_i * feature_i (features
-    are base variables or products of two); falls back to nothing else."""
-
-    def __init__(self, robot: RobotSpec, features: list[str], coef: np.ndarray, intercept: float, meta: dict | None = None) -> None:
-        self.robot = robot
-        self.features = list(features)
-        self.coef = np.asarray(coef, float)
-        self.intercept = float(intercept)
-        self.meta = meta or {}
-        self._legkin = LegKinematicsZ(robot)
-
-    def predict(self, features: ZFeatures) -> np.ndarray:
-        names, base = base_variables(self.robot, features, self._legkin)
-        return self.intercept + feature_matrix(self.features, names, base) @ self.coef
-
-    def to_json(self) -> dict[str, Any]:
-        return {"format": FORMAT, "robot_type": self.robot.robot_type, "features": self.features,
-                "coef": self.coef.tolist(), "intercept": self.intercept, "meta": self.meta}
-
-    def save(self, path: Path) -> None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(self.to_json(), indent=1))
-
-    @classmethod
-    def load(cls, path: Path, robot: RobotSpec | None = None) -> "LinearZPredictor":
-        d = json.loads(Path(path).read_text())
-        if d.get("format") != FORMAT:
-            raise ValueError(f"{path}: not a z-predictor file of format {FORMAT!r}")
-        robot = robot or nao(int(d["robot_type"]))
-        if robot.robot_type != int(d["robot_type"]):
-            raise ValueError(f"{path}: fitted for robot type {d['robot_type']}, not {robot.robot_type}")
-        return cls(robot, d["features"], np.array(d["coef"]), d["intercept"], d.get("meta", {}))
 
 
 # ------------------------------------------------------------------ data collection

@@ -7,9 +7,10 @@ cycle. See ``model.py`` for the filters, ``localization.py`` for the landmark fi
 
 from agent.worldmodel.model import CYCLE_S, FilterGains, WorldModel, update
 from agent.worldmodel.state import WorldState, heading_to_point_deg, reset_counter, reset_robots, with_target
-from agent.worldmodel.zpredictor import LegKinematicsZ, ZFeatures, ZPredictor
+from agent.worldmodel.zpredictor import LegKinematicsZ, LinearZPredictor, ZFeatures, ZPredictor, ZPredictorFileError
 
 __all__ = [
-    "CYCLE_S", "FilterGains", "LegKinematicsZ", "WorldModel", "WorldState", "ZFeatures", "ZPredictor",
+    "CYCLE_S", "FilterGains", "LegKinematicsZ", "LinearZPredictor", "WorldModel", "WorldState", "ZFeatures", "ZPredictor",
+    "ZPredictorFileError",
     "heading_to_point_deg", "reset_counter", "reset_robots", "update", "with_target",
 ]
