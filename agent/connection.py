@@ -3,8 +3,13 @@
 ``AgentConnection`` speaks to the agent port (§3.1: 4-byte big-endian length + payload,
 both ways). ``init()`` runs §3.4: ``scene`` for the robot type, then ``init`` with unum
 and team, then waits for the GS that assigns the uniform number and side. In sync mode
-(§3.3) every reply ends with ``(syn)``; in real-time mode nothing is added and
-``receive_latest()`` drains queued messages so the agent acts on the newest one.
+(§3.3) every reply ends with ``(syn)``; in real-time mode nothing is added.
+``receive_latest()`` drains queued messages so the agent acts on the newest one, in both
+modes: in real-time mode messages queue while the agent is late; in sync mode the server
+counts a new agent as synced during its first cycles (§3.3) and so runs one or more
+messages ahead of it; an agent that answers every message keeps that lag for good (its
+replies act cycles late), one that answers only the newest is in lock-step after the
+warm-up.
 ``CycleClock`` counts server cycles from the accumulated ``(time (now T))`` (printed
 with 2 decimals, so single differences are 0.01..0.03 s) and reports missed cycles.
 
@@ -156,13 +161,18 @@ class AgentConnection:
             raise ConnectionLost(f"{self.peer}: no message for {self.recv_timeout_s if timeout_s is None else timeout_s:.1f} s")
         return frame.decode("ascii", "replace")
 
+    def drain(self) -> list[str]:
+        """Every message queued now (oldest first), without waiting."""
+        return [f.decode("ascii", "replace") for f in self._io.drain()]
+
     def receive_latest(self, timeout_s: float | None = None) -> list[str]:
         """Wait for a message, then drain the socket: every queued message, oldest first.
 
-        The caller acts on the last one (real-time mode: messages queue while the agent is late)."""
+        The caller acts on the last one (real-time mode: messages queue while the agent is
+        late; sync mode: the server ran ahead during its sync warm-up, see the module
+        docstring)."""
         first = self.receive(timeout_s)
-        rest = [f.decode("ascii", "replace") for f in self._io.drain()]
-        return [first, *rest]
+        return [first, *self.drain()]
 
     # --- §3.4 init ----------------------------------------------------------
     def init(self, scene: str, init: str, *, timeout_s: float = 10.0) -> InitResult:

@@ -3,9 +3,11 @@
 receive -> parse -> world model update -> scheduler/behaviour -> command string -> send.
 
 ``ControlLoop.step(messages)`` does one cycle given the messages received since the last
-one (normally one; in real-time mode possibly several queued ones: the agent acts on the
-newest, and a vision message among the skipped ones is still fed to the world model so it
-stays in step with vision). ``run(conn, loop, ...)`` drives it over a connection and returns
+one (normally one; possibly several queued ones: the agent acts on the newest, and a
+vision message among the skipped ones is still fed to the world model so it stays in step
+with vision). Messages queue in real-time mode while the agent is late, and in sync mode
+after the server's sync warm-up (§3.3: it counts a new agent as synced for its first
+cycles and so runs ahead of it); acting on the newest puts a sync agent in lock-step. ``run(conn, loop, ...)`` drives it over a connection and returns
 a ``RunSummary`` computed from the world model's own estimates (never server cheats).
 """
 
@@ -315,11 +317,11 @@ def run(conn: AgentConnection, loop: ControlLoop, *, seconds: float | None, firs
     wall0 = time.monotonic()
     t_start: float | None = None
     done_since: float | None = None
-    pending = [first_message] if first_message else []
+    pending = [first_message, *conn.drain()] if first_message else []
     reason = "time"
     freeze_startup_heap()  # the loop is built and the model loaded: keep gc pauses short
     while True:
-        messages = pending or (conn.receive_latest() if not conn.sync else [conn.receive()])
+        messages = pending or conn.receive_latest()  # both modes: act on the newest (module docstring)
         pending = []
         t = message_time_s(messages[-1])
         if t is not None and t_start is None:

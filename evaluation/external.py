@@ -63,6 +63,12 @@ class MessageRecorder:
         self._record(text)
         return text
 
+    def drain(self) -> list[str]:
+        texts = self.conn.drain()
+        for t in texts:
+            self._record(t)
+        return texts
+
     def receive_latest(self, timeout_s: float | None = None) -> list[str]:
         texts = self.conn.receive_latest(timeout_s)
         for t in texts:

@@ -1,8 +1,8 @@
 """One match on the embedded server: the World, the referee, teams, say/hear, trainer commands.
 
 The server (:mod:`simulator.server`) calls, per cycle: ``handle_agent_frame`` /
-``handle_trainer_frame`` for every frame read at StartCycle, ``pre_physics`` (scene,
-init, beam requests), ``step`` (World step + referee) and ``end_cycle`` (every agent's
+``handle_trainer_frame`` for every frame read at StartCycle, ``arm_training_placements``
+once StartCycle has every reply it waits for, ``pre_physics`` (scene, init, beam requests), ``step`` (World step + referee) and ``end_cycle`` (every agent's
 next message, already framed). Bodies come and go with connections: the World is a
 fixed MuJoCo model, so adding or removing a robot rebuilds it and carries every other
 robot's state (pose, velocities, joint commands, freeze flag, vision calibration) over.
@@ -104,7 +104,7 @@ class Game:
         self._index: _WorldIndex | None = None
         self._placements: list[TrainingPlacement] = []  # requested (any thread)
         self._placements_lock = threading.Lock()
-        self._armed: list[TrainingPlacement] = []  # taken at this cycle's pre-physics pass
+        self._armed: list[TrainingPlacement] = []  # taken at this cycle's StartCycle (after the sync wait)
         #: noise of the seen players' parts: its own stream, so that a robot's landmark and
         #: line noise does not depend on how many robots are on the field (batched parity)
         self._player_rng = np.random.default_rng([self.seed, 3])
@@ -272,10 +272,7 @@ class Game:
 
     # ------------------------------------------------------------------ pre-physics
     def pre_physics(self, states: list[AgentState]) -> None:
-        """Execute pending scene, init and beam requests (the real pre-physics pass); arm the
-        training placements requested so far (applied after this cycle's step)."""
-        with self._placements_lock:
-            self._armed, self._placements = self._armed + self._placements, []
+        """Execute pending scene, init and beam requests (the real pre-physics pass)."""
         new = [s for s in states if s.pending_scene is not None and s.robot_type is None]
         if new:
             bodies = list(self.bodies)
@@ -377,10 +374,11 @@ class Game:
     def request_training_placement(self, placement: TrainingPlacement) -> None:
         """Queue a training-env reset (thread-safe; an extension, not a SimSpark command).
 
-        Taken at the pre-physics pass of the next cycle (i.e. after the server read every
-        agent's reply of that cycle: in sync mode, a request made before the agent sends its
-        reply to message M_j is placed after the step that reply drives, and M_{j+2} is the
-        placement message) and applied after that cycle's physics step, so its message is the
+        Armed at the end of the next StartCycle (``arm_training_placements``: after the
+        server read every agent's reply of that cycle; in sync mode, a request made before a
+        lock-step agent sends its reply to message M_j is armed in the cycle that reply
+        releases, placed after that cycle's step, and M_{j+2} is the placement message) and
+        applied after that cycle's physics step, so its message is the
         placed robot at rest, exactly as ``training.simloop.SimBatch.reset_rows`` perceives
         it: ``simulator.placement.place_standing`` (pose, standing height, sensors and solver
         state reset, joint commands zeroed), the ball still at ``ball_pos_m``, the agent's
@@ -391,6 +389,16 @@ class Game:
         noise from one shared stream: per-robot streams need a World change.)"""
         with self._placements_lock:
             self._placements.append(placement)
+
+    def arm_training_placements(self) -> None:
+        """Take the training placements requested so far: they are applied after this cycle's
+        physics step. The server calls this at the end of StartCycle, once it has read every
+        reply it waits for (in sync mode: after the sync wait), and before SenseAgent; so a
+        request made by a lock-step agent's side between reading message M_j and sending its
+        reply is armed in the cycle that reply releases, never in the cycle still running
+        when M_j was received (a race between the server and the requesting thread)."""
+        with self._placements_lock:
+            self._armed, self._placements = self._armed + self._placements, []
 
     def _apply_training_placements(self) -> None:
         todo, self._armed = self._armed, []

@@ -4,12 +4,13 @@
 facing ``facing_deg`` (0 = +x), joints in ``pose_deg``, soles ``PLACE_CLEARANCE_M``
 above the ground, at rest, with the robot's sensor memory restarted as after a fresh
 start: accelerometer (0, 0, 9.81) and no lag from the motion before, no foot contact, no
-auto-disable idle count, no solver warm start, zero joint commands. ``SimBatch.reset_rows``
+auto-disable idle count, no solver warm start or motor compensation, zero joint commands. ``SimBatch.reset_rows``
 and the server's training placement (``simulator.game.Game.request_training_placement``)
 both call it, so both paths start from bit-identical states.
 
 Note for the World's owner: the sensor-memory reset touches World internals
-(``_v_prev``, ``_acc``, ``_idle``, ``_cmd``); a public ``World.reset_robot_state(i)`` should
+(``_v_prev``, ``_acc``, ``_idle``, ``_cmd``, ``_frp_f``/``_frp_c``, ``_motor_comp`` via
+``_flat_robot``); a public ``World.reset_robot_state(i)`` should
 replace that block.
 """
 
@@ -64,12 +65,23 @@ def clear_solver_state(world, dofs: np.ndarray, bodies: np.ndarray) -> None:
 
 
 def reset_sensor_memory(world, i: int) -> None:
-    """Robot ``i``'s sensors as right after a placement at rest (see the module docstring)."""
+    """Robot ``i``'s sensors and motor memory as right after a placement at rest (see the
+    module docstring): also the foot-pressure averages and the motors' compliance
+    compensation (``World._motor_comp``: the previous substep's soft-row offset, carried
+    into the next motor reference), which a freshly built World starts at zero; left over
+    from the motion before, it would make the first steps after a placement depend on
+    what the robot did before it (an env reset after an episode, the server's robot
+    after init and warm-up)."""
     world._v_prev[i] = 0.0  # the placement zeroed the velocity: no acceleration spike next cycle
     world._acc[i] = (0.0, 0.0, GRAVITY_MPS2)
     world._idle[i] = 0
     world.frozen[i] = False
     world._cmd[i] = 0.0
+    world._frp_f[i] = 0.0
+    world._frp_c[i] = 0.0
+    comp = getattr(world, "_motor_comp", None)  # None when PhysicsConfig.motor_compensate is off
+    if comp is not None:
+        comp[world._flat_robot == i] = 0.0
 
 
 def place_standing(world, i: int, x_m: float, y_m: float, facing_deg: float, pose_deg: np.ndarray, z_m: float,

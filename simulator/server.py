@@ -7,7 +7,7 @@ One cycle (0.02 s of simulated time) follows the real server (§3.2):
                sync mode repeat until every agent sent ``(syn)`` (select timeout 1 s per
                attempt; agents count as synced for their first cycles). An agent that
                stays silent for ``sync_timeout_s`` is logged and not waited for again
-               until it answers.
+               until it answers. Then arm the training placements requested so far.
 2. SenseAgent  send each agent the message generated at the end of the previous cycle.
 3. Physics     pre-physics (scene/init/beam), one World step, referee update.
 4. EndCycle    generate every agent's next message (vision every 3rd cycle per agent).
@@ -191,6 +191,7 @@ class SimServer:
         self._process_inputs()
         if self.config.sync:
             self._wait_for_syn()
+        game.arm_training_placements()  # not before: see Game.arm_training_placements
         # SenseAgent
         for sess in list(self._agents.values()):
             msg = sess.state.message
