@@ -148,6 +148,8 @@ class World:
         self._frp_c = np.zeros((n, sl, 3))
         self._frp_on = np.zeros((n, sl), bool)
         self._wake_contact = np.zeros(n, bool)
+        #: cycles in which a robot's physics diverged and was restored (see ``_guard_divergence``)
+        self.diverged = np.zeros(n, np.int64)
         self.last_vision: dict[str, Any] | None = None
         for i in range(n):
             self.place(i, -1.0 - 2.0 * i, 0.0, self.specs[i].sole_below_torso_m + 0.0002, 0.0, keep_joints=False)
@@ -354,6 +356,7 @@ class World:
                 m.pair_friction[:] = mix[:, [0, 0, 1, 2, 2]]
         frozen_idx = np.nonzero(self.frozen)[0]
         saved = [(d.qpos[slice(*self._q_range[i])].copy()) for i in frozen_idx]
+        qpos_before = d.qpos.copy()
         # physics
         n_own = self.n * len(self.layout.force_sensors)
         fsum = np.zeros((n_own, 3))
@@ -378,6 +381,7 @@ class World:
         for i, qs in zip(frozen_idx, saved):
             d.qpos[slice(*self._q_range[i])] = qs
             d.qvel[slice(*self._v_range[i])] = 0.0
+        self._guard_divergence(qpos_before)
         self._kin_dirty = True
         # sensors of this cycle
         sl = len(self.layout.force_sensors)
@@ -400,6 +404,32 @@ class World:
         self.vision_phase += 1
         if cfg.autodisable:
             self._update_autodisable(cmd_nonzero)
+
+    #: No NAO dof reaches this legitimately (motors stop at 6.1-8.8 rad/s; impact spikes of a
+    #: light arm body were seen above 200 rad/s and die out), rad/s or m/s.
+    DIVERGENCE_SPEED = 1000.0
+
+    def _guard_divergence(self, qpos_before: np.ndarray) -> None:
+        """Restore a robot whose simulation blew up to its pose before this cycle, at rest.
+
+        MuJoCo resets the *whole* model when a state turns non-finite, so one exploding
+        robot (e.g. arms jammed against the floor under saturated motors) would teleport
+        every robot of the field. Catching the runaway early keeps it local; each event
+        is counted in ``diverged`` and logged.
+        """
+        d = self.data
+        v = np.abs(d.qvel)
+        bad_dof = ~(v <= self.DIVERGENCE_SPEED)  # also catches nan
+        if not bad_dof.any():
+            return
+        for i in np.unique(self._dof_robot[bad_dof]):
+            if i < 0:
+                continue
+            q, vr = slice(*self._q_range[i]), slice(*self._v_range[i])
+            d.qpos[q] = qpos_before[q]
+            d.qvel[vr] = 0.0
+            self.diverged[i] += 1
+            log.warning("robot %d: physics diverged in cycle %d; restored its previous pose at rest", i, self.cycle)
 
     def _torque_budget(self) -> np.ndarray:
         """Per-motor impulse budget of this cycle (flat motors), N*m*s."""

@@ -254,3 +254,51 @@ def test_parallel_world_matches_world():
         assert np.array_equal(b.joint_deg[:2], p.joint_deg)
         assert np.array_equal(b.force_f_n[:2], p.force_f_n)
         assert b.joint_deg.shape == (4, len(jn))
+
+
+def test_fallen_robots_under_policy_like_commands_stay_finite_and_local():
+    """Robots lying on the floor with random policy targets (k = 7 P-control) must not blow
+    up the field: a runaway robot is restored locally (``diverged``), never NaN, and the
+    others are not teleported by a MuJoCo reset."""
+    from agent.action import TargetHold
+    from agent.robot import nao
+
+    n = 16
+    w = World([0] * n, independent=True, seed=5)
+    robot = nao(0)
+    for i in range(n):
+        w.place(i, -10.0 + i, 0.0, 0.4, -90.0)
+    hold = TargetHold(robot, n)
+    rng = np.random.default_rng(0)
+    x_start = w.torso_pos_m()[:, 0].copy()
+    for c in range(400):
+        p = w.perceive()
+        due = hold.due(p.vision)
+        if due.any():
+            hold.set_action(rng.uniform(-1, 1, (n, len(robot.body_joint_names))), due)
+        w.set_joint_speeds(hold.command(p.joint_deg))
+        w.step()
+        assert np.isfinite(w.data.qpos).all() and np.isfinite(w.data.qvel).all(), f"non-finite state at cycle {c}"
+    # nobody was teleported back to the model's origin by a global reset
+    assert np.all(np.abs(w.torso_pos_m()[:, 0] - x_start) < 3.0)
+    assert (w.torso_pos_m()[:, 2] < 0.3).mean() > 0.5  # they really did fall and lie there
+
+
+def test_a_runaway_robot_is_restored_locally():
+    """A robot whose state runs away (here: an injected 1e5 rad/s on an arm joint) is put
+    back to its previous pose at rest; the other robots keep simulating normally."""
+    w = World([0, 0], independent=True, seed=1)
+    for i in range(2):
+        w.place(i, -10.0 + 2 * i, 0.0, 0.4, -90.0)
+    speeds = np.zeros((2, len(w.layout.joint_names)))
+    speeds[:, 0] = 0.01
+    w.set_joint_speeds(speeds)
+    for _ in range(20):
+        w.step()
+    before = w.torso_pos_m().copy()
+    w.data.qvel[w._jv[0, w.layout.joint_names.index("raj1")]] = 1e5
+    w.step()
+    assert w.diverged.tolist() == [1, 0]
+    assert np.isfinite(w.data.qpos).all()
+    assert np.allclose(w.torso_pos_m()[0], before[0], atol=1e-6)
+    assert np.linalg.norm(w.torso_pos_m()[1] - before[1]) < 0.01  # the other one just went on standing
