@@ -2,8 +2,9 @@
 
 - BeforeKickOff / Goal_*: beam once to the formation position, then hold the prepare pose.
 - After a fall (any mode): get up from the front or the back, then prepare again.
-- PlayOn (and the other running modes): prepare (the chosen behaviour's start pose), then
-  run it. ``sprint`` hands over to ``stop`` near the target (or when the run's time is
+- PlayOn (and the other running modes): prepare (the chosen behaviour's start pose, held
+  until the robot has settled in it: ``behaviors.keyframe.SprintStartPose``), then run
+  it; a learned behaviour is started on a vision cycle (``_can_start``). ``sprint`` hands over to ``stop`` near the target (or when the run's time is
   nearly spent, or once the target is behind), then the robot stands.
 - GameOver: stand still.
 
@@ -94,6 +95,13 @@ class Scheduler:
         """What to hold before the game starts: the main behaviour's start pose, else stand."""
         return PREPARE.get(self.plan.behavior, "stand")
 
+    def _can_start(self, name: str, ctx: BehaviorContext) -> bool:
+        """A learned behaviour starts on a vision cycle, as in training: the env's episodes
+        start on a vision perception and every policy step ends on one, so the policy's
+        first two observations are 3 cycles apart. Started on another cycle, it would act
+        at once and again at the next vision, 1-2 cycles later (counter 1 too early)."""
+        return ctx.vision or not getattr(self.behavior(name), "acts_on_vision", False)
+
     def _should_stop(self, ctx: BehaviorContext) -> bool:
         if ctx.time_left_s is not None and ctx.time_left_s <= self.plan.stop_time_s:
             return True
@@ -115,7 +123,11 @@ class Scheduler:
             return self.current
         if state in (FRONT, BACK) and mode != "GameOver":
             self._stage = "prepare"
-            return "getup_front" if state == FRONT else "getup_back"
+            name = "getup_front" if state == FRONT else "getup_back"
+            if self.current == name:  # it finished (or timed out) and the robot is still down: try again
+                self.behavior(name).reset()
+                self.history.append((ctx.cycle, name))
+            return name
         if mode == "GameOver":
             return "stand"
         if mode in BEAM_MODES:
@@ -131,12 +143,12 @@ class Scheduler:
         main = self.plan.behavior
         if self._stage == "prepare":
             prep = PREPARE.get(main)
-            if prep is None or (self.current == prep and self.behavior(prep).is_finished(ctx)):
+            if prep is None or (self.current == prep and self.behavior(prep).is_finished(ctx) and self._can_start(main, ctx)):
                 self._stage = "main"
             else:
                 return prep
         if self._stage == "main":
-            if main == "sprint" and self._should_stop(ctx):
+            if main == "sprint" and self._should_stop(ctx) and self._can_start("stop", ctx):
                 self._stage = "stop"
             elif self.current == main and self.behavior(main).is_finished(ctx):
                 self._stage = "done"

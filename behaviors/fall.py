@@ -1,8 +1,10 @@
 """Fall detection from the torso's up vector (world model estimate or accelerometer).
 
-Sign convention (checked on ``shared/traces/nao0_leanfall_s1.jsonl``, a forward fall):
-lying face down the accelerometer reads about (0, +9.8, 0.6), i.e. the reaction to gravity
-along the torso's +y (forward) axis; lying on the back it reads along -y.
+Sign convention: the up vector is world up in the torso frame (x right, y forward), so a
+robot lying on its back has up along +y and one lying face down along -y. Checked on
+``shared/traces/nao0_leanfall_s1.jsonl``: facing +x, its head moves from x = -14.00 to
+-14.52 while it falls (a fall backwards, whatever the program's name suggests), and lying
+there the accelerometer reads (0.02, +9.79, 0.59).
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ class FallDetector:
         if up_z < self.fallen_up_z:
             self._tilted += 1
             if self._tilted >= self.settle_cycles:
-                new = FRONT if self._up[1] >= 0 else BACK
+                new = BACK if self._up[1] >= 0 else FRONT
                 if self.state in (UPRIGHT, FALLING):
                     self.falls += 1
                 self.state = new

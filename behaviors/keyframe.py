@@ -4,7 +4,13 @@ Each keyframe gives target angles (deg) for named joints (perceptor names; joint
 named are 0) and a duration: the joints move so the error closes as the keyframe's time
 runs out, never faster than 1/k of the error per cycle near the end (the stable P-control
 of the recordings). The last keyframe is finished once every body joint is within
-``tolerance_deg`` (or after ``timeout_s``).
+``tolerance_deg`` (or after ``timeout_s``). A behaviour with ``settle_cycles > 0`` is
+finished only once the robot has *settled* in the last pose: every body joint within
+``tolerance_deg`` and every torso angular-velocity component within ``settle_gyro_dps``
+for ``settle_cycles`` consecutive cycles (``timeout_s`` still bounds the wait). The
+sprint start pose uses it: the learned sprint was trained from the pose at rest, and a
+policy handed a still-swaying robot falls (the runtime's scheduler and the training
+env's optional keyframe start both finish on this test).
 """
 
 from __future__ import annotations
@@ -61,6 +67,8 @@ class KeyframeBehavior(Behavior):
     keyframes: tuple[Keyframe, ...] = ()
     tolerance_deg: float = 3.0
     timeout_s: float = 4.0  # after the last keyframe's duration
+    settle_cycles: int = 0  # > 0: also require this many consecutive still cycles in the last pose
+    settle_gyro_dps: float = 5.0  # "still": every torso gyro component within this
 
     def __init__(self, options: BuildOptions, keyframes: tuple[Keyframe, ...] | None = None,
                  name: str | None = None) -> None:
@@ -78,6 +86,7 @@ class KeyframeBehavior(Behavior):
         self._index = 0
         self._elapsed_s = 0.0
         self._done = False
+        self._settled = 0  # consecutive settled cycles in the last pose
 
     @property
     def final_target_deg(self) -> np.ndarray:
@@ -89,6 +98,8 @@ class KeyframeBehavior(Behavior):
         remaining_s = max(kf.duration_s - self._elapsed_s, self.k * CYCLE_S)
         step_deg = (target - ctx.joint_deg) * (CYCLE_S / remaining_s)
         step_deg = np.clip(step_deg, -self._max_step, self._max_step)
+        if self.settle_cycles > 0:
+            self._update_settled(ctx)
         self._elapsed_s += CYCLE_S
         if self._elapsed_s >= kf.duration_s and self._index < len(self.keyframes) - 1:
             self._index += 1
@@ -99,11 +110,24 @@ class KeyframeBehavior(Behavior):
         err = np.abs(self.final_target_deg - joint_deg)
         return float(np.nanmax(err))
 
+    def _update_settled(self, ctx: BehaviorContext) -> None:
+        """Count consecutive cycles in the last keyframe with small joint error and gyro."""
+        last = self._index == len(self.keyframes) - 1 and self._elapsed_s >= self.keyframes[-1].duration_s
+        still = float(np.max(np.abs(ctx.gyro_dps))) <= self.settle_gyro_dps
+        ok = last and still and self.pose_error_deg(ctx.joint_deg) <= self.tolerance_deg
+        self._settled = self._settled + 1 if ok else 0
+
+    @property
+    def settled_cycles(self) -> int:
+        return self._settled
+
     def is_finished(self, ctx: BehaviorContext) -> bool:
         if self._index < len(self.keyframes) - 1:
             return False
         if self._elapsed_s >= self.keyframes[-1].duration_s + self.timeout_s:
             return True
+        if self.settle_cycles > 0:
+            return self._settled >= self.settle_cycles
         return self._elapsed_s >= self.keyframes[-1].duration_s and self.pose_error_deg(ctx.joint_deg) <= self.tolerance_deg
 
 
@@ -112,6 +136,11 @@ class SprintStartPose(KeyframeBehavior):
 
     name = "sprint_pose"
     keyframes = (Keyframe(SPRINT_START_POSE, 1.0),)
+    # settled at rest before the learned sprint starts (see the module docstring)
+    tolerance_deg = 0.5
+    settle_cycles = 5
+    settle_gyro_dps = 5.0
+    timeout_s = 3.0
 
 
 class Stand(KeyframeBehavior):

@@ -32,6 +32,8 @@ STOP_POSE: dict[str, float] = {**SPRINT_START_POSE, "raj3": 0.0, "laj3": 0.0}
 class LearnedBehavior(Behavior):
     """Run an ONNX policy on the body joints; the head is left to the head layer."""
 
+    acts_on_vision = True  # the scheduler starts it on a vision cycle (agent.scheduler)
+
     def __init__(self, options: BuildOptions, policy: OnnxPolicy | None = None) -> None:
         self.robot = options.robot
         if policy is None:

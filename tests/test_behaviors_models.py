@@ -110,3 +110,36 @@ def test_sprint_acts_on_vision_cycles_and_holds_targets(tmp_path):
         assert np.isnan(speed[:2]).all() and np.isfinite(speed[2:]).all()  # head left to the head layer
         assert np.all(np.abs(speed[2:]) <= max(j.max_speed_rad_s for j in robot.joints) + 1e-9)
     assert calls == [0, 1, 2, 3]  # first cycle, then each vision cycle (2, 5, 8)
+
+
+def test_fall_side_from_the_real_backward_fall():
+    """nao0_leanfall_s1 falls backwards (head x -14.00 -> -14.52 facing +x): the detector
+    must say BACK from the recorded accelerometer alone."""
+    import json
+
+    import numpy as np
+
+    from agent.paths import traces_dir
+    from agent.protocol import parse_perception
+    from behaviors.fall import BACK, FallDetector
+
+    path = traces_dir() / "nao0_leanfall_s1.jsonl"
+    if not path.exists():
+        pytest.skip("traces not available")
+    det = FallDetector()
+
+    class Ctx:
+        up_torso = None
+
+        def __init__(self, acc):
+            self.acc_mps2 = acc
+
+        def up_vector(self):  # as BehaviorContext.up_vector without a world model
+            a = np.asarray(self.acc_mps2, float)
+            n = np.linalg.norm(a)
+            return a / n if n > 1e-6 else np.array([0.0, 0.0, 1.0])
+
+    for line in path.read_text().splitlines()[1:]:
+        p = parse_perception(json.loads(line)["recv"])
+        det.update(Ctx(p.acc_mps2))
+    assert det.state == BACK and det.falls == 1

@@ -60,6 +60,12 @@ class SprintConfig:
     fall_z_m: float = 0.27
     finish_x_m: float = 14.0
     time_limit_s: float = 15.0
+    # How an episode starts (training.envs.SprintEnv): "placed" = placed in the sprint start
+    # pose at rest (the default, what every run so far trained on); "keyframe" = placed
+    # standing in the zero pose, then the runtime's own ``sprint_pose`` keyframe behaviour
+    # crouches it until settled, as the agent starts on a real server (beam, then prepare).
+    start_mode: str = "placed"
+    keyframe_pool: int = 0  # "keyframe": extra robots running start preludes (0 = as many as envs)
 
 
 @dataclass(frozen=True)

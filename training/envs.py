@@ -25,6 +25,16 @@ Start
     beam noise and a heading spread), standing in the sprint start pose (all joints 0
     except knees -60, hip pitch 30, ankle pitch 30, shoulder pitch -90, elbow yaw
     L -90 / R +90; ``behaviors.keyframe.SPRINT_START_POSE``), at rest.
+    With ``SprintConfig.start_mode = "keyframe"`` (default "placed", the above) an episode
+    starts as the agent's does on a real server: the robot is placed standing in the zero
+    pose at rest (the beam), then the runtime's own ``sprint_pose`` behaviour
+    (``behaviors.keyframe.SprintStartPose``, with the head layer of the runtime,
+    ``behaviors.head.HeadHold``) crouches it into the start pose until it has settled
+    (the behaviour's ``is_finished``: joints within 0.5 deg, gyro within 5 deg/s for 5
+    cycles); the policy takes over on that vision cycle, feet loaded and world model warm.
+    As in ``StopEnv``, these preludes run on ``keyframe_pool`` extra robots of the same
+    world (default: as many as envs) and a slot takes over a settled one (if none is,
+    the one longest in its prelude: ``info["early_handover"]``), so no robot is paused.
 Reward
     ``r_t = x_t - x_{t-1}``: progress of the ground-truth torso x (m) over the env step.
 Termination
@@ -252,31 +262,146 @@ class _BatchedTaskEnv:
 class SprintEnv(_BatchedTaskEnv):
     """Batched sprint task (see the module docstring)."""
 
+    START_MODES = ("placed", "keyframe")
+
     def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: SprintConfig = SprintConfig(),
                  rand: RandomizationConfig = RandomizationConfig(), zpredictor: str = "") -> None:
-        super().__init__(robot_type, num_envs, seed, rand, zpredictor=zpredictor)
+        if cfg.start_mode not in self.START_MODES:
+            raise ValueError(f"SprintConfig.start_mode must be one of {self.START_MODES}, got {cfg.start_mode!r}")
+        self.keyframe_start = cfg.start_mode == "keyframe"
+        n_robots = num_envs + (cfg.keyframe_pool or num_envs) if self.keyframe_start else None
+        super().__init__(robot_type, num_envs, seed, rand, n_robots=n_robots, zpredictor=zpredictor)
         self.cfg = cfg
         self.start_pose_deg = _pose(robot_type, SPRINT_START_POSE)
         self.max_steps = int(round(cfg.time_limit_s / STEP_S))
+        if self.keyframe_start:
+            self._init_keyframe_start()
+
+    # --- "keyframe" start: preludes of the runtime's sprint_pose behaviour on extra robots
+    def _init_keyframe_start(self) -> None:
+        from behaviors.base import BuildOptions
+        from behaviors.head import HeadHold
+        from behaviors.keyframe import SprintStartPose
+
+        m, opts = self.sim.n, BuildOptions(robot=self.robot)
+        self.zero_pose_deg = _pose(self.robot_type, {})
+        self.slot_robot = np.arange(self.num_envs)
+        self.in_slot = np.zeros(m, bool)
+        self.prelude_cycles = np.zeros(m, np.int64)
+        self.early = np.zeros(self.num_envs, bool)
+        self._crouch = [SprintStartPose(opts) for _ in range(m)]
+        self._head = [HeadHold(opts) for _ in range(m)]
+        self._prelude_max_steps = int(np.ceil((1.0 + self._crouch[0].timeout_s) / STEP_S)) + 2
+
+    def _ctx(self, i: int, vision: bool = False):
+        from behaviors.base import BehaviorContext
+
+        s = self.sim.state
+        return BehaviorContext(robot=self.robot, cycle=int(self.prelude_cycles[i]), time_s=0.0, play_mode="PlayOn",
+                               joint_deg=s.joint_deg[i], acc_mps2=s.acc_mps2[i], gyro_dps=s.gyro_dps[i], vision=vision,
+                               up_torso=s.torso_rot[i, 2, :].copy())
+
+    def _prelude_speeds(self) -> tuple[np.ndarray, np.ndarray]:
+        """This cycle's reply of every prelude robot: the runtime's body behaviour under its head layer."""
+        rows = ~self.in_slot
+        speeds = np.zeros((self.sim.n, self.sim.n_joints))
+        for i in np.flatnonzero(rows):
+            ctx = self._ctx(i)
+            cmd = self._head[i].step(ctx).merged_over(self._crouch[i].step(ctx))
+            speeds[i] = np.nan_to_num(cmd.speed_rad_s, nan=0.0)
+            self.prelude_cycles[i] += 1
+        return rows, speeds
+
+    def _start_preludes(self, robots: np.ndarray) -> None:
+        if not robots.any():
+            return
+        m, c = self.sim.n, self.cfg
+        self.sim.reset_rows(robots, np.full(m, c.start_x_m), np.full(m, c.start_y_m), np.full(m, c.start_heading_deg), self.zero_pose_deg)
+        for i in np.flatnonzero(robots):
+            self._crouch[i].reset()
+            self._head[i].reset()
+            self.prelude_cycles[i] = 0
+
+    def _settled(self) -> np.ndarray:
+        out = np.zeros(self.sim.n, bool)
+        for i in np.flatnonzero(~self.in_slot):
+            out[i] = self._crouch[i].is_finished(self._ctx(i, vision=True))
+        return out
+
+    def _advance(self, slot_actions: np.ndarray | None) -> None:
+        sim, m = self.sim, self.sim.n
+        x = np.zeros((m, sim.act_dim))
+        if slot_actions is not None:
+            x[self.slot_robot] = slot_actions
+        sim.step_policy(x, mask=self.in_slot.copy(), override=self._prelude_speeds)
+        pos = sim.world.torso_pos_m()
+        pre = ~self.in_slot
+        bad = pre & ((pos[:, 2] < self.cfg.fall_z_m) | ~np.isfinite(pos).all(axis=1)
+                     | (self.prelude_cycles > 3 * CONTROL_PERIOD_CYCLES * self._prelude_max_steps))
+        self._start_preludes(bad)
+
+    def _assign(self, slots: np.ndarray) -> None:
+        ready = self._settled()
+        for e in slots:
+            cand = np.flatnonzero(~self.in_slot)
+            ok = cand[ready[cand]]
+            r = int(ok[np.argmax(self.prelude_cycles[ok])]) if ok.size else int(cand[np.argmax(self.prelude_cycles[cand])])
+            self.early[e] = not ok.size
+            self.in_slot[r] = True
+            self.slot_robot[e] = r
+
+    def _env_pos_m(self) -> np.ndarray:
+        pos = self.sim.world.torso_pos_m()
+        return pos[self.slot_robot] if self.keyframe_start else pos
+
+    def _obs(self) -> np.ndarray:
+        if not self.keyframe_start:
+            return self.sim.observation(self.steps)
+        counter = np.zeros(self.sim.n, np.int64)
+        counter[self.slot_robot] = self.steps
+        return self.sim.observation(counter)[self.slot_robot]
 
     def _reset_rows(self, mask: np.ndarray) -> None:
         n, c = self.num_envs, self.cfg
-        self.sim.reset_rows(mask, np.full(n, c.start_x_m), np.full(n, c.start_y_m), np.full(n, c.start_heading_deg), self.start_pose_deg)
+        if not self.keyframe_start:
+            self.sim.reset_rows(mask, np.full(n, c.start_x_m), np.full(n, c.start_y_m), np.full(n, c.start_heading_deg), self.start_pose_deg)
+            self._begin_episodes(mask)
+            return
+        if mask.all():  # (re)start of everything: all robots crouch until enough have settled
+            self.in_slot[:] = False
+            self._start_preludes(np.ones(self.sim.n, bool))
+            for _ in range(2 * self._prelude_max_steps):
+                if (self._settled() & ~self.in_slot).sum() >= self.num_envs:
+                    break
+                self._advance(None)
+        else:
+            old = self.slot_robot[mask]
+            self.in_slot[old] = False
+            back = np.zeros(self.sim.n, bool)
+            back[old] = True
+            self._start_preludes(back)
+        self._assign(np.flatnonzero(mask))
         self._begin_episodes(mask)
 
     def step(self, actions: np.ndarray) -> tuple:
         w, c = self.sim.world, self.cfg
-        pos0 = w.torso_pos_m()
-        self.sim.step_policy(actions)
+        pos0 = self._env_pos_m()
+        if self.keyframe_start:
+            self._advance(np.asarray(actions))
+        else:
+            self.sim.step_policy(actions)
         self.steps += 1
-        pos = w.torso_pos_m()
+        pos = self._env_pos_m()
         rew = pos[:, 0] - pos0[:, 0]
         fell = pos[:, 2] < c.fall_z_m
         finished = pos[:, 0] > c.finish_x_m
         term = fell | finished
         trunc = (self.steps >= self.max_steps) & ~term
         obs = self._obs()
-        return self._finish(obs, rew, term, trunc, {"fell": fell, "finished": finished}, self._diverged(pos0, obs))
+        extra = {"fell": fell, "finished": finished}
+        if self.keyframe_start:
+            extra["early_handover"] = self.early.copy()
+        return self._finish(obs, rew, term, trunc, extra, self._diverged(pos0, obs))
 
 
 class StopEnv(_BatchedTaskEnv):

@@ -25,6 +25,7 @@ from __future__ import annotations
 import inspect
 import logging
 from dataclasses import replace
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -257,11 +258,15 @@ class SimBatch:
         self._hist = np.roll(self._hist, 1, axis=0)
         self._hist[0] = round_like_text(cmd, SPEED_DECIMALS)  # what the server parses from the agent's text
 
-    def step_policy(self, x: np.ndarray | None, mask: np.ndarray | None = None, blend: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    def step_policy(self, x: np.ndarray | None, mask: np.ndarray | None = None, blend: tuple[np.ndarray, np.ndarray] | None = None,
+                    override: "Callable[[], tuple[np.ndarray, np.ndarray]] | None" = None) -> None:
         """Three server cycles with new targets from ``x`` (N, B) for the robots in ``mask``.
 
         ``blend = (weight (N,), pose_deg (N, B))`` mixes the body speeds with P-control to a
         pose, ``(1 - w) * policy + w * pose`` (the stop task's take-over).
+        ``override()``, called every cycle with ``self.state`` current, returns ``(rows (N,)
+        bool, speeds (N, J) rad/s)``: the reply of those robots is ``speeds`` instead of the
+        held targets' (a runtime behaviour driving them, e.g. the sprint env's keyframe start).
         """
         if x is not None:
             self.hold.set_action(np.asarray(x, np.float64), mask)
@@ -270,6 +275,10 @@ class SimBatch:
             self._push_reply()
             if blend is not None:
                 self._blend_newest(*blend)
+            if override is not None:
+                rows, speeds = override()
+                if np.any(rows):
+                    self._hist[0][rows] = round_like_text(np.asarray(speeds, float)[rows], SPEED_DECIMALS)
             w.set_joint_speeds(self._hist[self.delay, self._rows])
             w.step()
             refresh_kinematics(w)

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Re-measure every figure the README quotes (run on an otherwise idle machine; ~15 min).
+# Results land in benchmarks/*.json and docs/img/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-.venv/bin/python}
+BIN=$(dirname "$PY")
+$PY benchmarks/run_replay_all.py                                   # fidelity vs the real server
+$PY benchmarks/bench_heading.py                                    # world-model heading vs myorien
+$PY benchmarks/bench_parser.py > benchmarks/parser_results.txt     # parse/encode speed
+$PY benchmarks/bench_cycle.py > benchmarks/cycle_results.json      # control cycle, other core busy
+$BIN/agent-sim bench --robots 64 --seconds 10 --json > benchmarks/sim_bench.json
+$PY benchmarks/bench_env.py --envs 32 --workers 2 --seconds 20 --json benchmarks/env_bench.json
+$BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --workers 2 \
+    --plots docs/img/eval --out benchmarks/eval_sprint_type0.json --no-progress > /dev/null
+$BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
+    --episodes-per-extent 100 --workers 2 --plots docs/img/eval --out benchmarks/eval_stop_type0.json \
+    --no-progress > /dev/null
+$PY -m training.plots runs/sprint_type0 docs/img/sprint_type0_curve.png
+[ -d runs/stop_type0 ] && $PY -m training.plots runs/stop_type0 docs/img/stop_type0_curve.png
+echo done

@@ -1,0 +1,81 @@
+"""The sprint's start: the runtime hands over settled, on a vision cycle; the env can start the same way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agent.robot import nao
+from behaviors.base import BehaviorContext, BuildOptions
+from behaviors.keyframe import SPRINT_START_POSE, SprintStartPose, pose_vector
+
+
+def _ctx(robot, joint_deg, gyro=(0.0, 0.0, 0.0), vision=False, cycle=0):
+    return BehaviorContext(robot=robot, cycle=cycle, time_s=0.0, play_mode="PlayOn", joint_deg=np.asarray(joint_deg, float),
+                           gyro_dps=np.asarray(gyro, float), vision=vision)
+
+
+def test_sprint_pose_finishes_only_when_settled():
+    robot = nao(0)
+    b = SprintStartPose(BuildOptions(robot=robot))
+    pose = np.nan_to_num(pose_vector(robot, SPRINT_START_POSE), nan=0.0)
+    for c in range(60):  # past the keyframe's 1 s, in the pose, but swaying
+        b.step(_ctx(robot, pose, gyro=(40.0, 0.0, 0.0), cycle=c))
+    assert not b.is_finished(_ctx(robot, pose))
+    for c in range(b.settle_cycles):
+        b.step(_ctx(robot, pose + 0.2, cycle=60 + c))
+    assert b.is_finished(_ctx(robot, pose))
+    b.reset()
+    for c in range(60):  # still, but 2 deg off: not settled
+        b.step(_ctx(robot, pose + 2.0, cycle=c))
+    assert not b.is_finished(_ctx(robot, pose + 2.0))
+
+
+def test_keyframe_start_env_hands_over_a_settled_robot():
+    from training.config import RandomizationConfig, SprintConfig
+    from training.envs import SprintEnv
+
+    env = SprintEnv(0, 2, seed=1, cfg=SprintConfig(start_mode="keyframe"), rand=RandomizationConfig())
+    assert env.sim.n == 4  # two slots + a pool of two preludes
+    obs = env.reset()
+    assert obs.shape == (2, env.sim.obs_dim)
+    assert not env.early.any()
+    robot = env.robot
+    names = [n for n, _ in __import__("agent.observation", fromlist=["x"]).observation_layout(robot)]
+    pose = np.nan_to_num(pose_vector(robot, SPRINT_START_POSE), nan=0.0)[env.sim.body_idx]
+    j0 = names.index(f"joint_{robot.body_joint_names[0]}")
+    assert np.abs(obs[:, j0:j0 + pose.size] - pose).max() < 0.6  # in the start pose
+    assert np.abs(obs[:, names.index("gyro_x"):names.index("gyro_z") + 1]).max() <= 5.0  # at rest
+    fz = [names.index(n) for n in names if n.startswith("force_") and n.endswith("_fz")]
+    assert (obs[:, fz] > 5.0).all()  # standing on its feet (the "placed" start has no contact yet)
+    assert (obs[:, names.index("counter")] == 0).all()
+    for _ in range(30):  # auto-resets take over other prelude robots
+        x = np.zeros((2, env.sim.act_dim), np.float32)
+        obs, rew, term, trunc, infos = env.step(x)
+        assert np.isfinite(obs).all()
+    assert len(set(env.slot_robot.tolist())) == 2
+
+
+def test_placed_start_is_the_default():
+    from training.config import SprintConfig
+    from training.envs import SprintEnv
+
+    assert SprintConfig().start_mode == "placed"
+    env = SprintEnv(0, 2, seed=0)
+    assert not env.keyframe_start and env.sim.n == 2
+
+
+def test_scheduler_starts_learned_behaviours_on_vision_cycles():
+    from agent.scheduler import Plan, Scheduler
+    from behaviors.registry import create_registry
+
+    robot = nao(0)
+    sched = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot), Plan(behavior="sprint"))
+    from behaviors.learned import LearnedBehavior
+
+    assert LearnedBehavior.acts_on_vision
+    if not sched.available("sprint"):
+        pytest.skip("no sprint model in models/")
+    assert not sched._can_start("sprint", _ctx(robot, np.zeros(len(robot.joint_names)), vision=False))
+    assert sched._can_start("sprint", _ctx(robot, np.zeros(len(robot.joint_names)), vision=True))
+    assert sched._can_start("stand", _ctx(robot, np.zeros(len(robot.joint_names)), vision=False))
