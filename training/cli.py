@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: leg kinematics, or the resumed run's); the export names it in the metadata")
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     p.add_argument("--randomize", type=str, default="", help="JSON dict of training.config.RandomizationConfig fields")
+    p.add_argument("--task-config", default=None, help='JSON overrides of the task config, e.g. \'{"start_mode": "keyframe"}\'')
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     return p
 
@@ -65,6 +66,8 @@ def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[An
         rand = RandomizationConfig()
     if args.randomize:
         rand = replace(rand, **json.loads(args.randomize))
+    if args.task_config:
+        task = replace(task, **json.loads(args.task_config))
     n_envs = args.envs if args.envs is not None else ppo.n_envs
     workers = args.workers if args.workers is not None else ppo.n_workers
     n_steps = args.n_steps if args.n_steps is not None else (ppo.n_steps if state is not None else max(1, -(-4096 // n_envs)))
