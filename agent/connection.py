@@ -26,12 +26,11 @@ import socket
 import time
 from dataclasses import dataclass
 
+from agent.protocol import FrameDecoder, agent_move_command, ball_command, encode_frame, play_mode_command
 from agent.protocol.errors import FrameTooLarge
 
 CYCLE_S = 0.02
 DEFAULT_MAX_FRAME_BYTES = 1 << 20
-
-from agent.protocol import FrameDecoder, encode_frame
 
 log = logging.getLogger(__name__)
 _RECV_BYTES = 1 << 16
@@ -222,13 +221,15 @@ class TrainerConnection:
 
     def place_agent(self, unum: int, team: str, x_m: float, y_m: float, heading_deg: float, z_m: float = 0.4) -> None:
         """Put the robot upright at (x, y) facing ``heading_deg`` (world frame, 0 = +x)."""
-        self.send(f"(agent (unum {unum}) (team {team.capitalize()}) (move {x_m:.3f} {y_m:.3f} {z_m:.3f} {heading_deg - 90.0:.3f}))")
+        self.send(agent_move_command(unum, team, x_m, y_m, z_m, heading_deg - 90.0))
 
     def play_mode(self, mode: str) -> None:
-        self.send(f"(playMode {mode})")
+        """Set the play mode (one of ``agent.perception.PLAY_MODES``)."""
+        self.send(play_mode_command(mode))
 
     def move_ball(self, x_m: float, y_m: float, z_m: float = 0.042) -> None:
-        self.send(f"(ball (pos {x_m:.3f} {y_m:.3f} {z_m:.3f}) (vel 0 0 0))")
+        """Put the ball at rest at (x, y, z) (world frame)."""
+        self.send(ball_command(pos_m=(x_m, y_m, z_m), vel_mps=(0.0, 0.0, 0.0)))
 
     def close(self) -> None:
         self._io.close()

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agent.worldmodel.rotation import wrap_deg
+
 #: magmaChallenge fall rule: torso centre below this height ...
 FALL_TORSO_Z_M = 0.25
 #: ... or the z component of the torso's up vector below this (tilted more than ~53 deg).
@@ -152,11 +154,6 @@ def instantaneous_speed(t_s: np.ndarray, x_m: np.ndarray, window_steps: int = IN
     if t.size > w:
         out[w:] = (x[w:] - x[:-w]) / (t[w:] - t[:-w])
     return out
-
-
-def wrap_deg(a: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped to [-180, 180)."""
-    return (np.asarray(a, float) + 180.0) % 360.0 - 180.0
 
 
 def heading_deviation_deg(yaw_deg: np.ndarray, target_deg: float = 0.0) -> float:

@@ -13,6 +13,7 @@ import numpy as np
 
 from agent.observation import OBS_LAYOUT_VERSION, observation_size
 from agent.policy.metadata import PolicyMetadata
+from agent.policy.onnx_policy import INPUT_NAME, OUTPUT_NAME, save_policy_graph
 from agent.robot import nao
 
 
@@ -35,21 +36,14 @@ def pose_action(pose_deg: dict[str, float], robot_type: int = 0) -> np.ndarray:
 
 def write_pose_policy(path: str | Path, behavior: str, pose_deg: dict[str, float], robot_type: int = 0) -> Path:
     """ONNX policy ``obs -> constant pose action`` (obs * 0 + bias) with valid metadata."""
-    import onnx
     from onnx import TensorProto, helper, numpy_helper
 
     meta = policy_metadata(behavior, robot_type)
     x = pose_action(pose_deg, robot_type).astype(np.float32)
     w = np.zeros((meta.obs_dim, meta.act_dim), np.float32)
     graph = helper.make_graph(
-        [helper.make_node("Gemm", ["obs", "w", "b"], ["action"])], "pose_policy",
-        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", meta.obs_dim])],
-        [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", meta.act_dim])],
+        [helper.make_node("Gemm", [INPUT_NAME, "w", "b"], [OUTPUT_NAME])], "pose_policy",
+        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", meta.obs_dim])],
+        [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["batch", meta.act_dim])],
         [numpy_helper.from_array(w, "w"), numpy_helper.from_array(x, "b")])
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    model.ir_version = 8
-    helper.set_model_props(model, meta.to_props())
-    onnx.checker.check_model(model)
-    path = Path(path)
-    onnx.save(model, str(path))
-    return path
+    return save_policy_graph(graph, meta, path)

@@ -17,16 +17,18 @@ from __future__ import annotations
 import logging
 import math
 import re
+from typing import Callable, TypeVar
 
 from agent.protocol import ProtocolError
 
 log = logging.getLogger(__name__)
 
+_T = TypeVar("_T")
 _EFFECTOR = re.compile(r"(he|rae|lae|rle|lle)\d")
 
 
-def _convert(cmd) -> tuple | None:
-    """A parsed ``agent.protocol`` command -> the game's tuple (None: not for the game)."""
+def _convert(cmd) -> tuple:
+    """A parsed ``agent.protocol`` command -> the game's tuple (ValueError: not for the game)."""
     from agent.protocol import (BeamCommand, InitCommand, JointCommand, SayCommand, SceneCommand,
                                          SynCommand)
 
@@ -55,17 +57,23 @@ def agent_commands(text: str, label: str = "agent") -> list[tuple]:
     """All valid commands in one agent message, in order (``agent.protocol`` parser)."""
     from agent.protocol import parse_agent_commands
 
+    return _parse_and_convert(text, parse_agent_commands, _convert, label, "")
+
+
+def _parse_and_convert(text: str, parse: Callable[[str], list], convert: Callable[[object], _T],
+                       label: str, what: str) -> list[_T]:
+    """``convert`` of each command ``parse`` finds in ``text``; failures are logged and skipped."""
     try:
-        parsed = parse_agent_commands(text)
+        parsed = parse(text)
     except ProtocolError as e:
-        log.warning("%s: unparsable message dropped (%s): %.80r", label, e, text)
+        log.warning("%s: unparsable %smessage dropped (%s): %.80r", label, what, e, text)
         return []
     out = []
     for cmd in parsed:
         try:
-            out.append(_convert(cmd))
+            out.append(convert(cmd))
         except (ValueError, TypeError) as err:
-            log.warning("%s: command ignored (%s)", label, err)
+            log.warning("%s: %scommand ignored (%s)", label, what, err)
     return out
 
 
@@ -118,15 +126,4 @@ def trainer_commands(text: str, label: str = "monitor") -> list[dict]:
     """All valid trainer commands in one monitor-port message, in order (``agent.protocol`` parser)."""
     from agent.protocol import parse_trainer_commands
 
-    try:
-        parsed = parse_trainer_commands(text)
-    except ProtocolError as e:
-        log.warning("%s: unparsable trainer message dropped (%s): %.80r", label, e, text)
-        return []
-    out = []
-    for cmd in parsed:
-        try:
-            out.append(_convert_trainer(cmd))
-        except (ValueError, TypeError) as err:
-            log.warning("%s: trainer command ignored (%s)", label, err)
-    return out
+    return _parse_and_convert(text, parse_trainer_commands, _convert_trainer, label, "trainer ")

@@ -53,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[Any, Any, Any]:
+    """The run's PPO, task and randomization configs: the resumed state's, then the CLI overrides (ValueError on bad input)."""
     from training.config import PPOConfig, RandomizationConfig, SprintConfig, StopConfig, from_dict
 
     if state is not None:
@@ -76,7 +77,7 @@ def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[An
     if args.task == "stop" and args.sprint_model is not None:
         task = replace(task, sprint_model=str(args.sprint_model))
     if args.task == "stop" and not task.sprint_model:
-        raise SystemExit("agent-train stop needs --sprint-model")
+        raise ValueError("agent-train stop needs --sprint-model")
     return ppo, task, rand
 
 
@@ -105,7 +106,11 @@ def main(argv: list[str] | None = None) -> int:
     if state is not None and state["robot_type"] != robot_type:
         log.error("cannot resume a robot type %d run as type %d", state["robot_type"], robot_type)
         return 2
-    ppo_cfg, task_cfg, rand_cfg = _configs(args, state)
+    try:
+        ppo_cfg, task_cfg, rand_cfg = _configs(args, state)
+    except (ValueError, TypeError) as e:  # bad --randomize / --task-config JSON or keys, no sprint model
+        log.error("%s", e)
+        return 2
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     command = "agent-train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))

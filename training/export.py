@@ -123,10 +123,7 @@ def export_onnx(checkpoint: Path, out_path: Path, orientation_bias_deg: float | 
         dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}}, opset_version=OPSET, dynamo=False,
     )
     model = onnx.load(str(out_path))
-    del model.metadata_props[:]
-    for key, value in meta.to_props().items():
-        entry = model.metadata_props.add()
-        entry.key, entry.value = key, value
+    onnx.helper.set_model_props(model, meta.to_props())
     onnx.checker.check_model(model)
     onnx.save(model, str(out_path))
     _ship_zpredictor(state, out_path)

@@ -136,6 +136,14 @@ def write_random_policy(path: str | Path, metadata: PolicyMetadata, hidden: tupl
         nodes, "policy",
         [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", metadata.obs_dim])],
         [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["batch", metadata.act_dim])], inits)
+    return save_policy_graph(graph, metadata, path)
+
+
+def save_policy_graph(graph: "object", metadata: PolicyMetadata, path: str | Path) -> Path:
+    """Wrap an ONNX ``graph`` (opset 17, IR 8) with ``metadata`` as model props, check it, save it."""
+    import onnx
+    from onnx import helper
+
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     helper.set_model_props(model, metadata.to_props())

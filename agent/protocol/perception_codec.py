@@ -22,13 +22,12 @@ from agent.perception import ForceReading, GameState, Hear, Perception, SeenPlay
 from agent.protocol import sexp
 from agent.protocol.atoms import fixed2
 from agent.protocol.errors import ProtocolError
-from agent.protocol.perception_fast import parse_canonical
+from agent.protocol.perception_fast import GS_BASE_LAYOUT, game_state_from, parse_canonical, standard_gs_layout
 from agent.robot import RobotSpec
 
 log = logging.getLogger(__name__)
 
-_GS_BASE = ("sl", "sr", "t", "pm")
-_GS_INIT = ("unum", "team") + _GS_BASE
+_GS_INIT = ("unum", "team") + GS_BASE_LAYOUT
 
 
 class _Malformed(ValueError):
@@ -89,16 +88,9 @@ def _gs(e: list, p: Perception) -> None:
             tags.append(tag)
         else:
             log.debug("GS: ignoring unknown entry %r", tag)
-    gs = GameState(
-        score_left=int(vals.get("sl", 0)),
-        score_right=int(vals.get("sr", 0)),
-        game_time_s=float(vals.get("t", 0.0)),
-        play_mode=vals.get("pm", ""),
-        unum=int(vals["unum"]) if "unum" in vals else None,
-        team=vals.get("team"),
-    )
+    gs = game_state_from(vals)
     layout = tuple(tags)
-    if layout != _standard_gs_layout(gs):
+    if layout != standard_gs_layout(gs):
         gs.layout = layout
     p.game_state = gs
 
@@ -229,17 +221,12 @@ def parse_perception_tree(text: str) -> Perception:
     return p
 
 
-def _standard_gs_layout(gs: GameState) -> tuple[str, ...]:
-    head = (("unum",) if gs.unum is not None else ()) + (("team",) if gs.team is not None else ())
-    return head + _GS_BASE
-
-
 def _encode_gs(gs: GameState) -> str:
     values = {
         "unum": str(gs.unum), "team": str(gs.team), "sl": str(gs.score_left), "sr": str(gs.score_right),
         "t": fixed2(gs.game_time_s), "pm": gs.play_mode,
     }
-    layout = gs.layout if gs.layout is not None else _standard_gs_layout(gs)
+    layout = gs.layout if gs.layout is not None else standard_gs_layout(gs)
     return "(GS" + "".join(f" ({k} {values[k]})" for k in layout) + ")"
 
 

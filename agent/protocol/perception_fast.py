@@ -35,8 +35,7 @@ _MYPOS = re.compile(rf" \(mypos {_A} {_A} {_A}\)")
 _MYORIEN = re.compile(rf" \(myorien {_A}\)")
 _BALLPOS = re.compile(rf" \(ballpos {_A} {_A} {_A}\)")
 
-_GS_STANDARD = (("sl", "sr", "t", "pm"), ("unum", "team", "sl", "sr", "t", "pm"))
-_SPECIAL = frozenset(("P", "L", "mypos", "myorien", "ballpos"))
+GS_BASE_LAYOUT = ("sl", "sr", "t", "pm")
 
 
 def _see(text: str, pos: int) -> tuple[Vision, int] | None:
@@ -107,7 +106,15 @@ def _gs(body: str) -> GameState | None:
     tags = tuple(t for t, _ in _GS_ITEM.findall(body))
     if len(vals) != len(tags):
         return None  # a repeated tag: let the general parser decide
-    gs = GameState(
+    gs = game_state_from(vals)
+    if tags != standard_gs_layout(gs):
+        gs.layout = tags
+    return gs
+
+
+def game_state_from(vals: dict[str, str]) -> GameState:
+    """A ``GameState`` from GS tag -> value text (absent tags: 0, "" or None)."""
+    return GameState(
         score_left=int(vals.get("sl", 0)),
         score_right=int(vals.get("sr", 0)),
         game_time_s=float(vals.get("t", 0.0)),
@@ -115,10 +122,12 @@ def _gs(body: str) -> GameState | None:
         unum=int(vals["unum"]) if "unum" in vals else None,
         team=vals.get("team"),
     )
+
+
+def standard_gs_layout(gs: GameState) -> tuple[str, ...]:
+    """The tag order the real server writes for ``gs`` (``unum``/``team`` first when set)."""
     head = (("unum",) if gs.unum is not None else ()) + (("team",) if gs.team is not None else ())
-    if tags != head + _GS_STANDARD[0]:
-        gs.layout = tags
-    return gs
+    return head + GS_BASE_LAYOUT
 
 
 def parse_canonical(text: str) -> Perception | None:

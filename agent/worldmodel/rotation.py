@@ -21,13 +21,6 @@ def skew(v: np.ndarray) -> np.ndarray:
     return (v @ _SKEW_BASIS).reshape(v.shape[:-1] + (3, 3))
 
 
-def axis_angle_matrices(k: np.ndarray, k2: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
-    """Rodrigues with precomputed ``k = skew(axis)`` and ``k2 = k @ k``: (...,) angles -> (..., 3, 3)."""
-    s = np.sin(angle_rad)[..., None, None]
-    c = (1.0 - np.cos(angle_rad))[..., None, None]
-    return _I3 + s * k + c * k2
-
-
 def _sinc_rad(x: np.ndarray) -> np.ndarray:
     """sin(x)/x with the limit 1 at 0 (``np.sinc(x / pi)`` without its Python overhead)."""
     zero = x == 0.0
@@ -93,7 +86,7 @@ def rot_z(angle_rad: np.ndarray) -> np.ndarray:
     return r
 
 
-def wrap_deg(a: np.ndarray) -> np.ndarray:
+def wrap_deg(a: np.ndarray | float) -> np.ndarray:
     """Wrap degrees to [-180, 180)."""
     return (np.asarray(a) + 180.0) % 360.0 - 180.0
 
