@@ -23,6 +23,9 @@ from typing import Any, Sequence
 log = logging.getLogger("agent")
 
 SUBCOMMANDS = ("run", "inspect", "team")
+#: ``sprint-stop``: the paper's point a -> b (sprint, hand over to stop near ``--target``),
+#: which is what ``sprint`` does when a target is given.
+ALIASES = {"sprint-stop": "sprint"}
 #: Where the embedded run places the robot: team frame x, y (m), heading (deg, 0 = +x).
 EMBEDDED_START = (-14.0, 0.0, 0.0)
 PLACEMENT_CYCLES = 5  # the trainer move is re-sent this many cycles (as the recordings did)
@@ -47,7 +50,7 @@ def add_player_options(p: argparse.ArgumentParser) -> None:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--sync", dest="sync", action="store_true", default=None, help="sync mode: (syn) every cycle")
     mode.add_argument("--realtime", dest="sync", action="store_false", help="real-time mode (default with --host)")
-    p.add_argument("--behavior", default="sprint", help="behaviour to run in PlayOn (default sprint)")
+    p.add_argument("--behavior", default="sprint", help="behaviour to run in PlayOn (default sprint; sprint-stop = sprint, then stop at --target)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), default=None, help="team-frame point to run to")
     p.add_argument("--formation", type=float, nargs=3, metavar=("X", "Y", "DEG"), default=None,
                    help="beam position in BeforeKickOff (default -14 0 0)")
@@ -108,14 +111,15 @@ def run_player(args: argparse.Namespace) -> dict[str, Any]:
             robot, init = init_player(conn, args.robot_type, unum, args.team)
             formation = tuple(args.formation) if args.formation else EMBEDDED_START
             target = tuple(args.target) if args.target else None
-            loop = build_loop(robot, init, behavior=args.behavior, target_m=target, formation_m=formation,
+            behavior = ALIASES.get(args.behavior, args.behavior)
+            loop = build_loop(robot, init, behavior=behavior, target_m=target, formation_m=formation,
                               models_dir=args.models_dir)
             hook = None
             if embedded:
                 trainer = TrainerConnection(host, server.monitor_port, retries=10)
                 hook = _embedded_setup(trainer, init.unum, init.side)
             seconds = args.seconds if args.seconds > 0 else None
-            summary = run(conn, loop, seconds=seconds, first_message=init.first_message, behavior=args.behavior,
+            summary = run(conn, loop, seconds=seconds, first_message=init.first_message, behavior=behavior,
                           before_reply=hook)
         finally:
             if trainer is not None:

@@ -86,3 +86,26 @@ def test_embedded_run_prints_a_summary():
     s = json.loads(proc.stdout.strip().splitlines()[-1])
     assert s["cycles"] >= 50 and s["falls"] == 0 and s["missed_cycles"] == 0
     assert s["behaviors_run"][:2] == ["beam", "stand"] and "sprint_pose" in s["behaviors_run"]
+
+
+def test_sprint_stop_alias_runs_sprint_towards_the_target(tmp_path):
+    """``--behavior sprint-stop --target X Y`` is the paper's a -> b: the sprint behaviour
+    (with random-weight models here, so it falls) that hands over to stop near the target."""
+    pytest.importorskip("mujoco")
+    from agent.observation import OBS_LAYOUT_VERSION, observation_size
+    from agent.policy.metadata import PolicyMetadata
+    from agent.policy.onnx_policy import write_random_policy
+    from agent.robot import nao
+
+    robot = nao(0)
+    for name in ("sprint", "stop"):
+        meta = PolicyMetadata(behavior=name, robot_type=0, obs_layout_version=str(OBS_LAYOUT_VERSION),
+                              obs_dim=observation_size(robot), act_dim=len(robot.body_joint_names),
+                              joint_order=robot.body_joint_names)
+        write_random_policy(tmp_path / f"{name}_type0.onnx", meta)
+    proc = subprocess.run([sys.executable, "-m", "agent.cli", "--behavior", "sprint-stop", "--target", "-8", "0",
+                           "--seconds", "6", "--json", "--models-dir", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert s["behavior"] == "sprint" and "sprint" in s["behaviors_run"]
