@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import csv
 import logging
+import sys
 from pathlib import Path
 
 log = logging.getLogger(__name__)
@@ -61,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         plot_progress(args.run_dir, args.out_png)
     except (OSError, ValueError) as e:
-        print(f"error: {e}")
+        print(f"error: {e}", file=sys.stderr)
         return 1
     return 0
 
