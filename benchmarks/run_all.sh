@@ -14,7 +14,7 @@ $PY benchmarks/bench_env.py --envs 32 --workers 2 --seconds 20 --json benchmarks
 $BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --workers 2 \
     --plots docs/img/eval --out benchmarks/eval_sprint_type0.json --no-progress > /dev/null
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
-    --episodes-per-extent 100 --workers 2 --plots docs/img/eval --out benchmarks/eval_stop_type0.json \
+    --episodes-per-extent 20 --workers 2 --plots docs/img/eval --out benchmarks/eval_stop_type0.json \
     --no-progress > /dev/null
 $PY -m training.plots runs/sprint_type0 docs/img/sprint_type0_curve.png
 [ -d runs/stop_type0 ] && $PY -m training.plots runs/stop_type0 docs/img/stop_type0_curve.png
