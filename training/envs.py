@@ -86,7 +86,7 @@ import functools
 import logging
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
@@ -196,6 +196,27 @@ class _BatchedTaskEnv:
 
     def _reset_rows(self, mask: np.ndarray) -> None:
         raise NotImplementedError
+
+    def _refill_slots(self, mask: np.ndarray, due: Callable[[], np.ndarray], max_advances: int) -> None:
+        """Prelude pool (keyframe-start sprint, stop): the robots of the slots in ``mask`` restart
+        their prelude and the slots take robots whose prelude is ``due``. When every slot
+        restarts, all robots restart and the pool advances (at most ``max_advances`` policy
+        steps) until enough robots are due."""
+        if mask.all():
+            self.in_slot[:] = False
+            self._start_preludes(np.ones(self.sim.n, bool))
+            for _ in range(max_advances):
+                if (due() & ~self.in_slot).sum() >= self.num_envs:
+                    break
+                self._advance(None)
+        else:
+            old = self.slot_robot[mask]
+            self.in_slot[old] = False
+            back = np.zeros(self.sim.n, bool)
+            back[old] = True
+            self._start_preludes(back)
+        self._assign(np.flatnonzero(mask))
+        self._begin_episodes(mask)
 
     def _begin_episodes(self, mask: np.ndarray) -> None:
         self.steps[mask] = 0
@@ -367,21 +388,8 @@ class SprintEnv(_BatchedTaskEnv):
             self.sim.reset_rows(mask, np.full(n, c.start_x_m), np.full(n, c.start_y_m), np.full(n, c.start_heading_deg), self.start_pose_deg)
             self._begin_episodes(mask)
             return
-        if mask.all():  # (re)start of everything: all robots crouch until enough have settled
-            self.in_slot[:] = False
-            self._start_preludes(np.ones(self.sim.n, bool))
-            for _ in range(2 * self._prelude_max_steps):
-                if (self._settled() & ~self.in_slot).sum() >= self.num_envs:
-                    break
-                self._advance(None)
-        else:
-            old = self.slot_robot[mask]
-            self.in_slot[old] = False
-            back = np.zeros(self.sim.n, bool)
-            back[old] = True
-            self._start_preludes(back)
-        self._assign(np.flatnonzero(mask))
-        self._begin_episodes(mask)
+        # (re)start of everything: all robots crouch until enough have settled
+        self._refill_slots(mask, self._settled, 2 * self._prelude_max_steps)
 
     def step(self, actions: np.ndarray) -> tuple:
         w, c = self.sim.world, self.cfg
@@ -499,21 +507,9 @@ class StopEnv(_BatchedTaskEnv):
 
     def _reset_rows(self, mask: np.ndarray) -> None:
         """Slots in ``mask`` end their episode: their robots restart a prelude, the slots take due ones."""
-        if mask.all():  # (re)start of everything: all robots run preludes until enough are due
-            self.in_slot[:] = False
-            self._start_preludes(np.ones(self.sim.n, bool))
-            for _ in range(10 * self.run_max_steps):  # bounded: a poor sprint policy may keep falling
-                if ((self.robot_steps >= self.run_target) & ~self.in_slot).sum() >= self.num_envs:
-                    break
-                self._advance(None)
-        else:
-            old = self.slot_robot[mask]
-            self.in_slot[old] = False
-            back = np.zeros(self.sim.n, bool)
-            back[old] = True
-            self._start_preludes(back)
-        self._assign(np.flatnonzero(mask))
-        self._begin_episodes(mask)
+        # (re)start of everything: all robots run preludes until enough are due; bounded,
+        # since a poor sprint policy may keep falling
+        self._refill_slots(mask, lambda: self.robot_steps >= self.run_target, 10 * self.run_max_steps)
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         self.in_slot[:] = False
