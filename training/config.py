@@ -66,6 +66,13 @@ class SprintConfig:
     # crouches it until settled, as the agent starts on a real server (beam, then prepare).
     start_mode: str = "placed"
     keyframe_pool: int = 0  # "keyframe": extra robots running start preludes (0 = as many as envs)
+    # Reward shaping (all 0 = the paper's reward, pure x progress). ``alive_bonus`` is added
+    # per env step that does not end in a fall, ``fall_penalty`` subtracted on the falling step.
+    alive_bonus: float = 0.0
+    fall_penalty: float = 0.0
+    # Also end the episode as a fall when the torso's up-vector z drops below this (0 = off;
+    # 0.6 = the evaluation's fall rule, so training stops rewarding a run that eval calls a fall).
+    fall_up_z: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -36,9 +36,12 @@ Start
     world (default: as many as envs) and a slot takes over a settled one (if none is,
     the one longest in its prelude: ``info["early_handover"]``), so no robot is paused.
 Reward
-    ``r_t = x_t - x_{t-1}``: progress of the ground-truth torso x (m) over the env step.
+    ``r_t = x_t - x_{t-1}``: progress of the ground-truth torso x (m) over the env step
+    (the paper's). Optional shaping (``SprintConfig``, all 0 by default):
+    ``+ alive_bonus`` on every step that is not a fall, ``- fall_penalty`` on the fall.
 Termination
-    fall: torso z < 0.27 m; finish: torso x > 14 m. Truncation: ``time_limit_s``.
+    fall: torso z < 0.27 m (and, if ``fall_up_z`` > 0, torso up-vector z < ``fall_up_z``);
+    finish: torso x > 14 m. Truncation: ``time_limit_s``.
 Info at episode end
     ``episode`` {r, l, t}, ``speed_mps`` (x progress / elapsed time), ``fell``,
     ``finished``, ``distance_m`` (x progress), ``displacement_m`` (dx, dy),
@@ -375,6 +378,11 @@ class SprintEnv(_BatchedTaskEnv):
         pos = self.sim.world.torso_pos_m()
         return pos[self.slot_robot] if self.keyframe_start else pos
 
+    def _env_up_z(self) -> np.ndarray:
+        """(num_envs,) world z of each env robot's torso up-vector."""
+        up_z = self.sim.world.torso_rotation()[:, 2, 2]
+        return up_z[self.slot_robot] if self.keyframe_start else up_z
+
     def _obs(self) -> np.ndarray:
         if not self.keyframe_start:
             return self.sim.observation(self.steps)
@@ -400,8 +408,10 @@ class SprintEnv(_BatchedTaskEnv):
             self.sim.step_policy(actions)
         self.steps += 1
         pos = self._env_pos_m()
-        rew = pos[:, 0] - pos0[:, 0]
         fell = pos[:, 2] < c.fall_z_m
+        if c.fall_up_z > 0:
+            fell |= self._env_up_z() < c.fall_up_z
+        rew = pos[:, 0] - pos0[:, 0] + np.where(fell, -c.fall_penalty, c.alive_bonus)
         finished = pos[:, 0] > c.finish_x_m
         term = fell | finished
         trunc = (self.steps >= self.max_steps) & ~term
