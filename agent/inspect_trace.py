@@ -11,7 +11,16 @@ out the first 50 cycles and the 50 cycles from each metadata ``teleports`` entry
 (``yaw_mae_deg``, ``yaw_p95_deg``). Because the carried-forward reference is up to two
 cycles stale while the robot turns, two secondary scores are reported on the same
 cycles: ``yaw_vision_*`` (vision cycles only, where the reference is exact) and
-``yaw_interp_*`` (reference linearly interpolated between vision cycles).
+``yaw_interp_*`` (reference linearly interpolated between vision cycles), ``yaw_gyroref_*``
+(reference carried between vision cycles with the recorded gyro: the truth of the vision
+cycle applied to the estimated tilt, propagated like the world model does, R <- R Exp(w dt),
+and the closure error at the next vision truth spread linearly; the server's gyro has no
+noise, and the 3-cycle closure error is ~0.02 deg mean on these traces, so this is the best
+available truth on non-vision cycles) and ``yaw_ref_floor_*``: the gyro-aided truth scored
+against the carried-forward one, i.e. what an estimator equal to the true current heading
+would get as ``yaw_mae_deg``/``yaw_p95_deg``. Where the robot spins, that floor exceeds
+1 deg / 2 deg: the primary score then measures the staleness of the reference, and only an
+estimate that holds the last vision heading (worse for the actual current heading) meets it.
 Also ``z_mae_m`` (torso height vs mypos minus the head offset, upright vision cycles)
 and ``pos_mae_m`` (torso xy).
 """
@@ -29,7 +38,7 @@ import numpy as np
 from agent.perception import ForceReading, GameState, Perception, PerceptionBatch, Vision
 from agent.robot import get_robot
 from agent.worldmodel import WorldModel
-from agent.worldmodel.rotation import wrap_deg
+from agent.worldmodel.rotation import exp_so3, rot_z, wrap_deg
 
 log = logging.getLogger(__name__)
 
@@ -108,6 +117,35 @@ def teleport_cycles(meta: dict[str, Any]) -> list[int]:
     return [int(t.split(":")[0]) for t in spec.split(",") if t.strip()]
 
 
+def _gyro_aided_reference(gt: np.ndarray, vis: np.ndarray, rots: np.ndarray, gyro_dps: np.ndarray,
+                          dt_s: np.ndarray) -> np.ndarray:
+    """Torso heading truth (deg) on every cycle from the carried-forward one ``gt``: at each
+    vision cycle (``vis``) the estimated rotation ``rots`` is turned about the vertical onto the
+    true heading and propagated with the gyro (torso frame, deg/s, same cycle, R <- R Exp(w dt));
+    the mismatch with the next vision truth is spread linearly over the gap. After the last
+    vision cycle the propagation is used as is; before the first the values stay nan."""
+    out = np.full(gt.shape, np.nan)
+    vi = [int(i) for i in np.flatnonzero(vis & np.isfinite(gt))]
+    for a, b in zip(vi, vi[1:] + [len(gt)]):
+        out[a] = gt[a]
+        r = rots[a]
+        r = rot_z(np.array([np.radians(gt[a]) - np.arctan2(r[1, 1], r[0, 1])]))[0] @ r
+        prop = []
+        for j in range(a + 1, min(b + 1, len(gt))):
+            r = r @ exp_so3((gyro_dps[j] * (np.pi / 180.0) * dt_s[j])[None])[0]
+            prop.append(np.degrees(np.arctan2(r[1, 1], r[0, 1])))
+        if not prop:
+            continue
+        p = np.array(prop)
+        if b < len(gt):
+            n = b - a
+            closure = wrap_deg(gt[b] - p[-1])
+            out[a + 1:b] = wrap_deg(p[:-1] + closure * np.arange(1, n) / n)
+        else:
+            out[a + 1:b] = p
+    return out
+
+
 def inspect_trace(path: str | Path, parser: Callable[[str], Perception] | None = None) -> dict[str, Any]:
     """Parse every message, run the world model (N=1) and score it against the cheats."""
     parse = parser or default_parser()
@@ -119,6 +157,7 @@ def inspect_trace(path: str | Path, parser: Callable[[str], Perception] | None =
     n_parse_errors = n_vision = 0
     est, gt, upright, cycles, z_est, z_gt, pos_err, detected = [], [], [], [], [], [], [], []
     is_vis_gt: list[bool] = []
+    rots, gyros, dts = [], [], []  # per scored record, for the gyro-aided reference
     gt_heading = gt_head_z = np.nan
     gt_pos = None
     for k, rec in enumerate(records):
@@ -150,6 +189,9 @@ def inspect_trace(path: str | Path, parser: Callable[[str], Perception] | None =
                 if state.pos_valid[0]:
                     pos_err.append(float(np.hypot(*(state.pos_xy_m[0] - gt_pos[:2]))))
         cycles.append(int(rec.get("i", k)))
+        rots.append(state.torso_rot[0].copy())
+        gyros.append(batch.gyro_dps[0].copy())
+        dts.append(float(state.dt_s[0]))
         est.append(float(state.heading_deg[0]) if state.heading_valid[0] else np.nan)
         gt.append(gt_heading)
         upright.append(bool(gt_head_z > UPRIGHT_HEAD_Z_M) if np.isfinite(gt_head_z) else False)
@@ -172,6 +214,8 @@ def inspect_trace(path: str | Path, parser: Callable[[str], Perception] | None =
             unwrapped = np.degrees(np.unwrap(np.radians(gt_a[vi])))
             gt_interp[vi[0]:vi[-1] + 1] = np.interp(np.arange(vi[0], vi[-1] + 1), vi, unwrapped)
 
+        gt_gyro = _gyro_aided_reference(gt_a, vis_a, np.array(rots), np.array(gyros), np.array(dts))
+
         def score(ref: np.ndarray, mask: np.ndarray) -> tuple[int, int, float | None, float | None, float | None]:
             m = mask & np.isfinite(ref)
             e = np.abs(wrap_deg(est_a - ref))[m]
@@ -184,10 +228,15 @@ def inspect_trace(path: str | Path, parser: Callable[[str], Perception] | None =
         n_c, miss, mae, p95, mx = score(gt_a, keep)
         n_v, _, v_mae, v_p95, _ = score(gt_a, keep & vis_a)
         _, _, i_mae, i_p95, _ = score(gt_interp, keep)
+        _, _, g_mae, g_p95, _ = score(gt_gyro, keep)
+        floor = np.abs(wrap_deg(gt_gyro - gt_a))[keep & np.isfinite(gt_gyro)]
         out.update({
             "yaw_cycles": n_c, "yaw_missing": miss, "yaw_mae_deg": mae, "yaw_p95_deg": p95, "yaw_max_deg": mx,
             "yaw_vision_cycles": n_v, "yaw_vision_mae_deg": v_mae, "yaw_vision_p95_deg": v_p95,
             "yaw_interp_mae_deg": i_mae, "yaw_interp_p95_deg": i_p95,
+            "yaw_gyroref_mae_deg": g_mae, "yaw_gyroref_p95_deg": g_p95,
+            "yaw_ref_floor_mae_deg": float(floor.mean()) if floor.size else None,
+            "yaw_ref_floor_p95_deg": float(np.percentile(floor, 95)) if floor.size else None,
             "z_mae_m": float(np.mean(np.abs(np.subtract(z_est, z_gt)))) if z_est else None,
             "pos_mae_m": float(np.mean(pos_err)) if pos_err else None,
         })

@@ -95,3 +95,49 @@ def test_counter_target_and_derivatives():
     prev, cur = states[-2], states[-1]
     np.testing.assert_allclose(cur.d_joint_dps, (cur.joint_deg - prev.joint_deg) / 0.02)
     np.testing.assert_allclose(cur.d_gyro_dps2, (cur.gyro_dps - prev.gyro_dps) / 0.02)
+
+
+def test_heading_reference_uses_hj1_of_the_vision_cycle():
+    # the head yaws +-45 deg at 0.4 Hz: myorien - hj1 must use the hj1 of the same message as
+    # myorien (both carried forward); the current cycle's hj1 would give ~1.4 deg MAE here
+    r = inspect_trace(TRACES / "nao0_look_h120.jsonl")
+    assert r["yaw_mae_deg"] < 0.2 and r["yaw_p95_deg"] < 0.3
+
+
+def _gyro_prediction_errors(name: str) -> np.ndarray:
+    """|heading error at vision cycle v+3| - |error at v| when the estimate of cycle v is carried
+    three cycles with the gyro alone (cycle v+3's vision fix left out), spinning cycles only."""
+    meta, percs = _perceptions(name)
+    robot = get_robot(meta["robot_type"])
+    wm, hj1 = WorldModel(robot), robot.joint_index("hj1")
+    st, out, prev = wm.initial_state(1), [], None
+    for k, p in enumerate(percs):
+        b = PerceptionBatch.from_perceptions([p.without_cheats()], robot)
+        pred = wm.update(st, dataclasses.replace(b, vision=np.zeros(1, bool)))
+        st = wm.update(st, b)
+        v = p.vision
+        if v is None or v.myorien_deg is None:
+            continue
+        gt = float(v.myorien_deg - b.joint_deg[0, hj1])
+        if prev is not None and k == prev[0] + 3 and k > 50 and v.mypos_m[2] > 0.35 and abs(pred.heading_rate_dps[0]) > 30:
+            out.append(abs((pred.heading_deg[0] - gt + 180) % 360 - 180) - abs(prev[1]))
+        prev = (k, (st.heading_deg[0] - gt + 180) % 360 - 180)
+    return np.array(out)
+
+
+def test_gyro_carry_matches_the_next_vision_truth_while_spinning():
+    # 160-270 deg/s turns: three gyro cycles carry the heading to within a fraction of a degree
+    # of the next vision truth (gyro: torso frame, deg/s, same cycle as HJ/See, 3-D integration)
+    e = _gyro_prediction_errors("nao4_random_s2.jsonl")
+    assert e.size >= 5 and np.abs(e).max() < 0.3
+
+
+def test_carried_forward_reference_floor_and_gyro_aided_score():
+    r = inspect_trace(TRACES / "nao4_random_s2.jsonl")
+    # the truth itself moves > 2 deg p95 between vision cycles: the floor of an exact estimator
+    assert r["yaw_ref_floor_p95_deg"] > 2.0
+    # against the gyro-aided truth the estimate meets the targets on every scored cycle
+    assert r["yaw_gyroref_mae_deg"] < 1.0 and r["yaw_gyroref_p95_deg"] < 2.0
+    still = inspect_trace(TRACES / "nao0_crouch_s1.jsonl")
+    assert still["yaw_ref_floor_p95_deg"] < 0.01
+    assert abs(still["yaw_gyroref_mae_deg"] - still["yaw_mae_deg"]) < 0.01
