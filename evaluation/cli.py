@@ -3,9 +3,11 @@
     agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --json --plots out/
     agent-eval stop --sprint-model M1 --stop-model M2 --episodes-per-extent 100 --extents 0.42:1.80:0.06
     agent-eval sprint --model M --episodes 3 --host 127.0.0.1 --port 3100 --monitor-port 3200
+    agent-eval stop --sprint-model M1 --stop-model M2 --episodes-per-extent 5 --host 127.0.0.1 --port 3100 --monitor-port 3200
 
 Without ``--host`` the embedded simulator runs the episodes (batched, ``--workers``
-processes); with it, a SimSpark server does, one episode after the other.
+processes); with it, a SimSpark server does, one episode after the other
+(``evaluation.external``: reset by trainer commands, measured from ``mypos``/``myorien``).
 """
 
 from __future__ import annotations
@@ -63,8 +65,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                                               episodes=args.episodes, magma_episodes=args.magma_episodes,
                                               max_time_s=args.max_time_s, progress=progress)
         return X.evaluate_stop_external(str(args.sprint_model), str(args.stop_model), args.host, args.port,
-                                        args.monitor_port, E.parse_extents(args.extents), args.episodes_per_extent,
-                                        progress=progress)
+                                        args.monitor_port, E.parse_extents(args.extents),
+                                        episodes_per_extent=args.episodes_per_extent, progress=progress)
     if args.cmd == "sprint":
         return E.evaluate_sprint(str(args.model), args.episodes, args.workers, args.batch, args.seed, args.max_time_s,
                                  args.magma_episodes, progress, args.nice)
