@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--host", default=None, help="SimSpark server (default: embedded simulator)")
         s.add_argument("--port", type=int, default=3100, help="server agent port")
         s.add_argument("--monitor-port", type=int, default=3200, help="server monitor (trainer) port")
+        s.add_argument("--randomize", default="", help='embedded simulator: JSON of training.config.RandomizationConfig '
+                                                      'fields applied to every robot, e.g. \'{"mass_scale": 0.05}\'')
 
     s = sub.add_parser("sprint", help="falls, Fig. 3, magmaChallenge speed, 28 m speed, heading, flight, Fig. 4a")
     s.add_argument("--model", type=Path, required=True)
@@ -57,7 +59,15 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     from evaluation import evaluate as E
 
     progress = not args.no_progress
+    try:
+        randomize = json.loads(args.randomize) if args.randomize else None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"--randomize is not JSON: {e}") from None
+    if randomize is not None and not isinstance(randomize, dict):
+        raise ValueError("--randomize must be a JSON object")
     if args.host is not None:
+        if randomize:
+            raise ValueError("--randomize applies to the embedded simulator only")
         from evaluation import external as X
 
         if args.cmd == "sprint":
@@ -69,9 +79,9 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                                         episodes_per_extent=args.episodes_per_extent, progress=progress)
     if args.cmd == "sprint":
         return E.evaluate_sprint(str(args.model), args.episodes, args.workers, args.batch, args.seed, args.max_time_s,
-                                 args.magma_episodes, progress, args.nice)
+                                 args.magma_episodes, progress, args.nice, randomize)
     return E.evaluate_stop(str(args.sprint_model), str(args.stop_model), E.parse_extents(args.extents),
-                           args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice)
+                           args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice, randomize)
 
 
 def _brief(result: dict[str, Any], cmd: str) -> str:

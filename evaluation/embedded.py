@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from evaluation import metrics as M
 from evaluation.policy import BatchPolicy
 from evaluation.recorder import CycleRecorder, Recording
 from simulator.physics_config import CYCLE_S
+
+if TYPE_CHECKING:
+    from training.config import RandomizationConfig
 
 log = logging.getLogger(__name__)
 
@@ -104,14 +108,15 @@ def _batch_done(xyz: np.ndarray, up: np.ndarray, t_s: float, proto: SprintProtoc
     return done | now
 
 
-def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtocol) -> list[Episode]:
-    """``n`` sprint episodes of ``proto`` in one batched env, all started together."""
-    from training.config import SprintConfig
+def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtocol, rand: "RandomizationConfig | None" = None) -> list[Episode]:
+    """``n`` sprint episodes of ``proto`` in one batched env, all started together
+    (``rand``: domain randomisation of the robots, default none = the official setup)."""
+    from training.config import RandomizationConfig, SprintConfig
     from training.envs import SprintEnv
 
     meta = policy.metadata
     cfg = SprintConfig(start_x_m=proto.start_x_m, fall_z_m=-math.inf, finish_x_m=math.inf, time_limit_s=proto.max_time_s + 10.0)
-    env = SprintEnv(meta.robot_type, n, seed, cfg)
+    env = SprintEnv(meta.robot_type, n, seed, cfg, rand or RandomizationConfig())
     env.sim.orientation_bias_deg = meta.orientation_bias_deg
     if proto.kind == "magma":
         env.sim.world.place_ball(MAGMA_BALL_M)
@@ -135,13 +140,13 @@ def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtoc
 
 
 def run_stop_batch(sprint: BatchPolicy, stop: BatchPolicy, n: int, seed: int, extent_s: float,
-                   time_limit_s: float | None = None) -> list[Episode]:
+                   rand: "RandomizationConfig | None" = None, time_limit_s: float | None = None) -> list[Episode]:
     """``n`` stop episodes: sprint for ``extent_s`` (inside ``StopEnv.reset``), then the stop policy.
 
     A stop phase ends at the env's success test (stable ``stable_for_s``), a fall, or the
     StopConfig time limit (6 s).
     """
-    from training.config import StopConfig
+    from training.config import RandomizationConfig, StopConfig
     from training.envs import STEP_S, StopEnv
 
     base = StopConfig(sprint_model=str(sprint.path))
@@ -149,7 +154,7 @@ def run_stop_batch(sprint: BatchPolicy, stop: BatchPolicy, n: int, seed: int, ex
     needed = int(round(base.stable_for_s / STEP_S))
     cfg = replace(base, run_min_s=extent_s, run_max_s=extent_s, fall_z_m=-math.inf, stable_for_s=1e9,
                   time_limit_s=limit_s + 10.0)
-    env = StopEnv(stop.metadata.robot_type, n, seed, cfg, sprint_policy=sprint)
+    env = StopEnv(stop.metadata.robot_type, n, seed, cfg, rand or RandomizationConfig(), sprint_policy=sprint)
     rec = CycleRecorder(env.sim.world)
     rec.start()
     env.sim.orientation_bias_deg = sprint.metadata.orientation_bias_deg

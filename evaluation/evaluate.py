@@ -35,16 +35,19 @@ def parse_extents(spec: str) -> list[float]:
 
 def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0,
                     max_time_s: float = 20.0, magma_episodes: int | None = None, progress: bool = True,
-                    niceness: int = 0) -> dict[str, Any]:
+                    niceness: int = 0, randomize: dict[str, Any] | None = None) -> dict[str, Any]:
     """Sprint protocols: ``episodes`` from (-14, 0) (Fig. 3/4a, 28 m, heading, flight) and
-    ``magma_episodes`` (default the same number) of the magmaChallenge run benchmark."""
+    ``magma_episodes`` (default the same number) of the magmaChallenge run benchmark.
+    ``randomize``: ``training.config.RandomizationConfig`` fields applied to every robot
+    (robustness; default none = the official setup)."""
     meta = load_batch_policy(model, "sprint").metadata  # fail early, in this process
+    rand = _randomize_pairs(randomize)
     magma_n = episodes if magma_episodes is None else magma_episodes
     tasks: list[SprintTask] = []
     for j, n in enumerate(split_batches(episodes, batch)):
-        tasks.append(SprintTask(str(model), "paper", n, seed + 1000 * j, max_time_s, want_trace=(j == 0)))
+        tasks.append(SprintTask(str(model), "paper", n, seed + 1000 * j, max_time_s, want_trace=(j == 0), randomize=rand))
     for j, n in enumerate(split_batches(magma_n, batch)):
-        tasks.append(SprintTask(str(model), "magma", n, seed + 500_000 + 1000 * j))
+        tasks.append(SprintTask(str(model), "magma", n, seed + 500_000 + 1000 * j, randomize=rand))
     tasks.sort(key=lambda t: -t.n)
     t0 = time.time()
     paper, magma, trace = [], [], None
@@ -55,20 +58,23 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
             trace = out["trace"]
     result = S.sprint_summary(paper, magma, S.start_lines_m())
     result.update({"model": str(model), "robot_type": meta.robot_type, "orientation_bias_deg": meta.orientation_bias_deg,
-                   "simulator": "embedded", "trace": trace, "wall_time_s": round(time.time() - t0, 1), "seed": seed})
+                   "simulator": "embedded", "trace": trace, "wall_time_s": round(time.time() - t0, 1), "seed": seed,
+                   "randomization": dict(rand)})
     return result
 
 
 def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], episodes_per_extent: int = 100,
                   workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0, progress: bool = True,
-                  niceness: int = 0) -> dict[str, Any]:
-    """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent."""
+                  niceness: int = 0, randomize: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent
+    (``randomize`` as in ``evaluate_sprint``)."""
+    rand = _randomize_pairs(randomize)
     load_batch_policy(sprint_model, "sprint")
     meta = load_batch_policy(stop_model, "stop").metadata
     tasks = []
     for i, e in enumerate(extents_s):
         for j, n in enumerate(split_batches(episodes_per_extent, batch)):
-            tasks.append(StopTask(str(sprint_model), str(stop_model), float(e), n, seed + 100_000 * i + 1000 * j))
+            tasks.append(StopTask(str(sprint_model), str(stop_model), float(e), n, seed + 100_000 * i + 1000 * j, randomize=rand))
     t0 = time.time()
     per: dict[float, list[dict[str, Any]]] = {float(e): [] for e in extents_s}
     for out in run_parallel(run_task, tasks, workers, progress, niceness):
@@ -76,8 +82,20 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     rows = [S.stop_extent_summary(e, per[float(e)]) for e in extents_s]
     result = S.stop_summary(rows)
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
-                   "simulator": "embedded", "wall_time_s": round(time.time() - t0, 1), "seed": seed})
+                   "simulator": "embedded", "wall_time_s": round(time.time() - t0, 1), "seed": seed,
+                   "randomization": dict(rand)})
     return result
+
+
+def _randomize_pairs(randomize: dict[str, Any] | None) -> tuple[tuple[str, Any], ...]:
+    """Validated ``RandomizationConfig`` fields as sorted pairs (ValueError naming a bad key)."""
+    from training.config import RandomizationConfig
+
+    try:
+        cfg = RandomizationConfig(**(randomize or {}))
+    except TypeError as e:
+        raise ValueError(f"bad --randomize: {e}") from None
+    return tuple(sorted(cfg.active().items()))
 
 
 def json_safe(obj: Any) -> Any:

@@ -23,6 +23,7 @@ class SprintTask:
     seed: int
     max_time_s: float = 20.0
     want_trace: bool = False
+    randomize: tuple[tuple[str, Any], ...] = ()  # RandomizationConfig fields (picklable pairs)
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,13 @@ class StopTask:
     n: int
     seed: int
     want_trace: bool = False
+    randomize: tuple[tuple[str, Any], ...] = ()
+
+
+def _rand(task: SprintTask | StopTask) -> Any:
+    from training.config import RandomizationConfig
+
+    return RandomizationConfig(**dict(task.randomize))
 
 
 def run_task(task: SprintTask | StopTask) -> dict[str, Any]:
@@ -42,7 +50,7 @@ def run_task(task: SprintTask | StopTask) -> dict[str, Any]:
     if isinstance(task, SprintTask):
         policy = load_batch_policy(task.model, "sprint")
         proto = SprintProtocol.paper(task.max_time_s) if task.kind == "paper" else SprintProtocol.magma()
-        eps = run_sprint_batch(policy, task.n, task.seed, proto)
+        eps = run_sprint_batch(policy, task.n, task.seed, proto, _rand(task))
         if task.kind == "paper":
             lines = S.start_lines_m()
             metrics = [S.paper_episode_metrics(e, lines) for e in eps]
@@ -51,7 +59,7 @@ def run_task(task: SprintTask | StopTask) -> dict[str, Any]:
     else:
         sprint = load_batch_policy(task.sprint_model, "sprint")
         stop = load_batch_policy(task.stop_model, "stop")
-        eps = run_stop_batch(sprint, stop, task.n, task.seed, task.extent_s)
+        eps = run_stop_batch(sprint, stop, task.n, task.seed, task.extent_s, _rand(task))
         metrics = [S.stop_episode_metrics(e) for e in eps]
     trace = S.episode_trace(eps[0]) if task.want_trace and eps else None
     return {"task": task, "episodes": metrics, "trace": trace}

@@ -103,3 +103,26 @@ def test_external_server_path_uses_mypos(models):
     assert res["episodes"] == 2 and res["falls"] == 0
     tr = res["trace"]
     assert tr is not None and abs(tr["x_m"][0] - (-14.0)) < 0.15  # torso from mypos minus the head offset
+
+
+def test_randomized_episodes_differ_from_the_official_start(models):
+    from training.config import RandomizationConfig
+
+    policy = load_batch_policy(models["hold"], "sprint")
+    plain = run_sprint_batch(policy, 3, 0, SprintProtocol.paper(0.3))
+    turned = run_sprint_batch(policy, 3, 0, SprintProtocol.paper(0.3), RandomizationConfig(heading_deg=10.0, beam_noise=True))
+    assert max(abs(e.yaw_deg[0]) for e in plain) < 0.5
+    yaw0 = np.array([e.yaw_deg[0] for e in turned])
+    assert (np.abs(yaw0) > 0.5).any() and (np.abs(yaw0) <= 20.0 + 1e-6).all()  # heading +-10 plus beam noise +-10
+    assert not np.allclose([e.xyz_m[0, :2] for e in turned], [e.xyz_m[0, :2] for e in plain], atol=1e-3)
+
+
+def test_cli_randomize_is_recorded_and_checked(models, capsys):
+    from evaluation.cli import main
+
+    rc = main(["sprint", "--model", str(models["hold"]), "--episodes", "1", "--magma-episodes", "0", "--workers", "1",
+               "--max-time-s", "0.2", "--randomize", '{"mass_scale": 0.05}', "--json", "--no-progress"])
+    assert rc == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["randomization"] == {"mass_scale": 0.05}
+    assert main(["sprint", "--model", str(models["hold"]), "--episodes", "1", "--randomize", '{"mass": 1}', "--no-progress"]) == 1
+    assert main(["sprint", "--model", str(models["hold"]), "--episodes", "1", "--randomize", "[1]", "--no-progress"]) == 1

@@ -173,6 +173,9 @@ class SimBatch:
             m.body_inertia[b] = d0["body_inertia"][b] * s[:, None]
         if r.com_offset_m > 0:
             m.body_ipos[b] = d0["body_ipos"][b] + g.uniform(-r.com_offset_m, r.com_offset_m, (b.size, 3))
+            # MuJoCo skips body_ipos for bodies compiled with the COM at the frame origin
+            # ("sameframe"): without this the offset would be silently ignored
+            m.body_sameframe[b] = 0
         if r.motor_torque_scale > 0:  # the World's per-motor limit (ODE FMax), N*m
             self.world.torque_limit_nm[i] = self._torque0[i] * (1.0 + g.uniform(-r.motor_torque_scale, r.motor_torque_scale, self.n_joints))
         if r.friction_scale > 0:  # robot-floor sliding friction (max-mixed with the floor's, set to 0)
