@@ -218,6 +218,14 @@ class World:
         self._flat_robot = np.nonzero(self._jvalid)[0]
         self._robot_dofs = [np.arange(a, b) for a, b in self._v_range]
         self._efc_equality = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        self._dsbl_sensor = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        # _resolve: motor of each dof (-1: none) and the bodies whose xfrc_applied reach it
+        anc = np.eye(m.nbody, dtype=bool)  # anc[b, a]: a is b or an ancestor of b
+        for b in range(1, m.nbody):
+            anc[b] |= anc[m.body_parentid[b]]
+        self._motor_subtree = np.ascontiguousarray(anc[:, m.dof_bodyid[self._jv_flat]].T)
+        self._dof_motor = np.full(m.nv, -1, np.int64)
+        self._dof_motor[self._jv_flat] = np.arange(self._jv_flat.size)
         self._integrate = (
             mujoco.mj_Euler if int(m.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_EULER) else mujoco.mj_implicit
         )
@@ -508,9 +516,10 @@ class World:
             self._motor_comp[:] = 0.0
         sat_torque = np.zeros_like(cmd)
         eq = self._efc_equality
+        applied = d.qfrc_applied.copy()
         for it in range(6):
             if it:
-                mujoco.mj_forward(m, d)
+                self._resolve(applied)
             nefc = d.nefc
             rows = np.nonzero(d.efc_type[:nefc] == eq)[0]
             flat = self._eq_to_flat[d.efc_id[rows]]
@@ -547,6 +556,50 @@ class World:
         used[~active] = np.abs(sat_torque[~active])
         budget -= used * h
         self._integrate(m, d)
+
+    def _resolve(self, applied: np.ndarray) -> None:
+        """``mj_forward`` after a change of only ``eq_active`` and ``qfrc_applied``.
+
+        ``applied`` is the ``qfrc_applied`` of the last solve (updated here). Positions and
+        velocities are those of the substep's ``mj_forward``, so kinematics, inertia
+        (factorised M), collisions, transmission, passive, bias and actuator forces are
+        unchanged; only what depends on the set of equality rows or on ``qfrc_applied`` is
+        redone, in ``mj_forward``'s order: constraint rows and islands, their references
+        (``efc_vel``, ``efc_aref``), ``qfrc_smooth``/``qacc_smooth``, the solver (same
+        ``qacc_warmstart``) and the acceleration sensors. Bitwise identical to a full
+        ``mj_forward`` (``benchmarks/check_resolve_exact.py``).
+
+        ``qfrc_smooth`` changes only at the dofs whose ``qfrc_applied`` changed (motor
+        dofs); MuJoCo adds ``xfrc_applied`` body by body into the dofs of each body's chain,
+        so such a dof's sum is recomputed exactly (same terms, same order) from only the
+        bodies of its subtree; the other dofs keep their value.
+        """
+        m, d = self.model, self.data
+        mujoco.mj_makeConstraint(m, d)
+        mujoco.mj_island(m, d)
+        mujoco.mj_projectConstraint(m, d)
+        mujoco.mj_referenceConstraint(m, d)
+        changed = np.nonzero(d.qfrc_applied.view(np.int64) != applied.view(np.int64))[0]
+        if changed.size:
+            k = self._dof_motor[changed]
+            if (k >= 0).all():
+                keep = self._motor_subtree[k].any(axis=0)
+                smooth = d.qfrc_smooth.copy()
+                xf = d.xfrc_applied
+                xf_all = xf.copy()
+                xf[~keep] = 0.0
+                mujoco.mj_fwdAcceleration(m, d)  # exact at `changed` only
+                xf[:] = xf_all
+                smooth[changed] = d.qfrc_smooth[changed]
+                d.qfrc_smooth[:] = smooth
+                mujoco.mj_solveM(m, d, d.qacc_smooth.reshape(1, -1), smooth.reshape(1, -1))
+            else:
+                mujoco.mj_fwdAcceleration(m, d)
+            applied[:] = d.qfrc_applied
+        mujoco.mj_fwdConstraint(m, d)
+        if not m.opt.disableflags & self._dsbl_sensor:
+            d.flg_rnepost = 0
+            mujoco.mj_sensorAcc(m, d)
 
     def _update_autodisable(self, cmd_nonzero: np.ndarray) -> None:
         cfg, v = self.config, np.abs(self.data.qvel)
