@@ -205,3 +205,26 @@ def test_resume_keeps_normalisation_statistics_and_optimizer_state(trained_run: 
     for k, s in saved_steps.items():
         assert float(opt2["state"][k]["step"]) == pytest.approx(s + n_updates)  # Adam continued
     assert not torch.equal(opt2["state"][0]["exp_avg"], saved_exp_avg[0])
+
+
+def test_resume_with_ppo_overrides(trained_run: Path, tmp_path: Path):
+    import shutil
+
+    from stable_baselines3 import PPO
+
+    from training.checkpoint import read_state
+    from training.cli import main
+
+    run = tmp_path / "tuned"
+    shutil.copytree(trained_run, run)
+    steps0 = read_state(run)["steps"]
+    rc = main(["sprint", "--steps", str(steps0 + 4096), "--envs", "16", "--workers", "0", "--out", str(run), "--resume", str(run),
+               "--no-progress", "--ppo-config", '{"target_kl": 0.015, "learning_rate": 1e-4, "linear_lr_schedule": false}'])
+    assert rc == 0
+    st = read_state(run)
+    assert st["ppo"]["target_kl"] == 0.015 and st["ppo"]["learning_rate"] == 1e-4
+    m = PPO.load(run / "checkpoint" / "model.zip", device="cpu")
+    assert m.target_kl == 0.015 and m.lr_schedule(0.5) == pytest.approx(1e-4)
+    # the networks are fixed by the checkpoint: such a change is refused with a message
+    assert main(["sprint", "--steps", str(steps0 + 8192), "--out", str(run), "--resume", str(run), "--no-progress",
+                 "--ppo-config", '{"hidden": [32, 32]}']) == 2

@@ -48,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     p.add_argument("--randomize", type=str, default="", help="JSON dict of training.config.RandomizationConfig fields")
     p.add_argument("--task-config", default=None, help='JSON overrides of the task config, e.g. \'{"start_mode": "keyframe"}\'')
+    p.add_argument("--ppo-config", default=None,
+                   help='JSON overrides of training.config.PPOConfig, e.g. \'{"target_kl": 0.02}\' '
+                        "(on --resume only training.ppo.RESUMABLE_FIELDS: learning rate, clip range, target KL, ...)")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     return p
 
@@ -69,6 +72,15 @@ def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[An
         rand = replace(rand, **json.loads(args.randomize))
     if args.task_config:
         task = replace(task, **json.loads(args.task_config))
+    if args.ppo_config:
+        over = json.loads(args.ppo_config)
+        if state is not None:
+            from training.ppo import RESUMABLE_FIELDS
+
+            fixed = sorted(set(over) - set(RESUMABLE_FIELDS))
+            if fixed:
+                raise ValueError(f"--ppo-config: {fixed} cannot change on resume (allowed: {', '.join(RESUMABLE_FIELDS)})")
+        ppo = replace(ppo, **over)
     n_envs = args.envs if args.envs is not None else ppo.n_envs
     workers = args.workers if args.workers is not None else ppo.n_workers
     n_steps = args.n_steps if args.n_steps is not None else (ppo.n_steps if state is not None else max(1, -(-4096 // n_envs)))
@@ -131,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
                         args.seed + done_steps, task_cfg, rand_cfg, zpredictor=zpredictor)
     tb_dir = str(out / "tb")
     if state is not None:
-        model = load_learner(checkpoint_dir(args.resume), venv, tb_dir)
+        model = load_learner(checkpoint_dir(args.resume), venv, tb_dir, ppo_cfg)
         log.info("resumed %s at %d steps (%.0f s of training so far)", args.resume, model.num_timesteps, wall_offset)
     else:
         model = build_ppo(wrap_normalize(venv, ppo_cfg), ppo_cfg, args.seed, tb_dir)

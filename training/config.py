@@ -109,6 +109,11 @@ class PPOConfig:
     ent_coef: float = 0.0
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    # Stop an update's epochs once the approximate KL to the rollout policy exceeds
+    # 1.5 * target_kl (SB3). None = never (baselines' setting, the paper's). Without it,
+    # once the action std has shrunk (~0.2) 10 epochs of 64-sample minibatches move the
+    # policy by KL ~0.8 per update and clip ~80 % of the samples: learning stalls.
+    target_kl: float | None = None
     hidden: tuple[int, ...] = (64, 64)
     norm_obs: bool = True
     norm_reward: bool = False

@@ -60,6 +60,7 @@ def build_ppo(venv: VecNormalize, cfg: PPOConfig, seed: int, tensorboard_dir: st
         ent_coef=cfg.ent_coef,
         vf_coef=cfg.vf_coef,
         max_grad_norm=cfg.max_grad_norm,
+        target_kl=cfg.target_kl,
         policy_kwargs=policy_kwargs,
         tensorboard_log=tensorboard_dir,
         seed=seed,
@@ -77,10 +78,27 @@ def save_learner(model: PPO, directory: Path) -> None:
         venv.save(str(directory / VECNORM_FILE))
 
 
-def load_learner(directory: Path, venv: VecEnv, tensorboard_dir: str | None) -> PPO:
-    """Resume: wrap ``venv`` with the saved ``VecNormalize`` stats and load the model onto it."""
+#: PPOConfig fields a resumed run may change (the rest are fixed by the saved networks/buffers).
+RESUMABLE_FIELDS = ("learning_rate", "linear_lr_schedule", "clip_range", "target_kl", "ent_coef", "vf_coef",
+                    "max_grad_norm", "n_epochs", "batch_size", "gamma", "gae_lambda")
+
+
+def load_learner(directory: Path, venv: VecEnv, tensorboard_dir: str | None, cfg: PPOConfig | None = None) -> PPO:
+    """Resume: wrap ``venv`` with the saved ``VecNormalize`` stats and load the model onto it;
+    with ``cfg`` its ``RESUMABLE_FIELDS`` replace the saved hyper-parameters."""
     torch.set_num_threads(1)
     vn = VecNormalize.load(str(directory / VECNORM_FILE), venv)
     vn.training = True
-    model = PPO.load(directory / MODEL_FILE, env=vn, device="cpu", tensorboard_log=tensorboard_dir)
+    custom = None
+    if cfg is not None:
+        custom = {
+            "learning_rate": _schedule(cfg.learning_rate, cfg.linear_lr_schedule),
+            "clip_range": _schedule(cfg.clip_range, cfg.linear_lr_schedule),
+            "target_kl": cfg.target_kl, "ent_coef": cfg.ent_coef, "vf_coef": cfg.vf_coef,
+            "max_grad_norm": cfg.max_grad_norm, "n_epochs": cfg.n_epochs, "batch_size": cfg.batch_size,
+            "gamma": cfg.gamma, "gae_lambda": cfg.gae_lambda,
+        }
+    model = PPO.load(directory / MODEL_FILE, env=vn, device="cpu", tensorboard_log=tensorboard_dir, custom_objects=custom)
+    if cfg is not None:
+        vn.gamma = cfg.gamma
     return model
