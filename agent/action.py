@@ -21,9 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agent.constants import CYCLE_S
 from agent.robot import RobotSpec
 
-CYCLE_S = 0.02
+#: Indirect-control divisor: speed = (target - angle) / k deg per cycle (paper §3.3).
 DEFAULT_K = 7.0
 HEAD_KEEPALIVE_RAD_S = 0.01
 

@@ -26,15 +26,23 @@ import socket
 import time
 from dataclasses import dataclass
 
-from agent.protocol import FrameDecoder, agent_move_command, ball_command, encode_frame, play_mode_command
+from agent.constants import CYCLE_S
+from agent.protocol import SYN, FrameDecoder, agent_move_command, ball_command, encode_frame, play_mode_command
 from agent.protocol.errors import FrameTooLarge
 
-CYCLE_S = 0.02
-DEFAULT_MAX_FRAME_BYTES = 1 << 20
+#: Largest server perception the agent accepts on the agent port. Not the server's
+#: 64 KiB limit (``agent.protocol.framing.MAX_CLIENT_FRAME_BYTES``): that one bounds
+#: what the server *reads from* its clients (our replies); the server's own messages are
+#: not bound by it. 1 MiB is far above any perception and only guards against a corrupt
+#: length header.
+MAX_PERCEPTION_FRAME_BYTES = 1 << 20
+#: Largest monitor-port frame the trainer connection accepts: the monitor stream (scene
+#: graph updates, full states) is much larger than a perception and is read only to be
+#: dropped.
+MAX_MONITOR_FRAME_BYTES = 16 << 20
 
 log = logging.getLogger(__name__)
 _RECV_BYTES = 1 << 16
-SYN = "(syn)"
 _GS_ASSIGN = re.compile(r"\(GS[^()]*\(unum (\d+)\) \(team (left|right)\)")
 _NOW = re.compile(r"\(time \(now ([-+0-9.eE]+)\)\)")
 
@@ -141,7 +149,7 @@ class AgentConnection:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 3100, *, sync: bool = True,
                  connect_timeout_s: float = 5.0, recv_timeout_s: float = 30.0,
-                 max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES, retries: int = 0) -> None:
+                 max_frame_bytes: int = MAX_PERCEPTION_FRAME_BYTES, retries: int = 0) -> None:
         self.sync = sync
         self.recv_timeout_s = recv_timeout_s
         self._io = _FramedSocket(host, port, what="server", connect_timeout_s=connect_timeout_s,
@@ -211,7 +219,7 @@ class TrainerConnection:
     """Trainer commands on the monitor port (§3.10); the monitor stream is read and dropped."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 3200, *, connect_timeout_s: float = 5.0,
-                 max_frame_bytes: int = 16 << 20, retries: int = 0) -> None:
+                 max_frame_bytes: int = MAX_MONITOR_FRAME_BYTES, retries: int = 0) -> None:
         self._io = _FramedSocket(host, port, what="monitor", connect_timeout_s=connect_timeout_s,
                                  max_frame_bytes=max_frame_bytes, retries=retries)
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import subprocess
 import sys
 import time
@@ -24,6 +23,7 @@ from typing import Sequence
 
 log = logging.getLogger(__name__)
 
+#: Team composition limits (reference §1.6; the server's referee uses these too).
 MAX_PLAYERS = 11
 MAX_PER_TYPE = 7
 MIN_TYPES = 3

@@ -17,12 +17,10 @@ from typing import Callable
 
 import numpy as np
 
+from agent.action import DEFAULT_K
+from agent.constants import CYCLE_S, GRAVITY_MPS2
 from agent.robot import RobotSpec
 
-#: The server cycle, s.
-CYCLE_S = 0.02
-#: Indirect-control divisor: speed = (target - angle) / k deg per cycle (paper §3.3).
-DEFAULT_K = 7.0
 #: Largest P-control step, deg per cycle (paper: clip to +-7 deg per 20 ms).
 MAX_STEP_DEG = 7.03
 
@@ -42,7 +40,7 @@ class BehaviorContext:
     time_s: float
     play_mode: str
     joint_deg: np.ndarray
-    acc_mps2: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 9.81]))
+    acc_mps2: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, GRAVITY_MPS2]))
     gyro_dps: np.ndarray = field(default_factory=lambda: np.zeros(3))
     vision: bool = False
     side: str = "left"

@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from agent.action import full_command_rad_s, speeds_from_targets, targets_from_action  # noqa: E402
 from agent.paths import models_dir, traces_dir  # noqa: E402
 from agent.policy.metadata import PolicyMetadata  # noqa: E402
-from agent.policy.onnx_policy import load_policy, write_random_policy  # noqa: E402
+from agent.policy.onnx_policy import load_policy, store_metadata, write_random_policy  # noqa: E402
 from agent.perception import PerceptionBatch  # noqa: E402
 from agent.robot import nao  # noqa: E402
 from agent.runtime import _protocol, freeze_startup_heap  # noqa: E402
@@ -69,9 +69,7 @@ def _torch_policy(path: Path, meta: PolicyMetadata) -> Path:
     torch.onnx.export(net, torch.zeros(1, OBS_DIM), str(path), input_names=["obs"], output_names=["action"],
                       dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}}, opset_version=17, dynamo=False)
     model = onnx.load(str(path))
-    for k, v in meta.to_props().items():
-        p = model.metadata_props.add()
-        p.key, p.value = k, v
+    store_metadata(model, meta)
     onnx.save(model, str(path))
     return path
 

@@ -7,10 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from agent.policy.metadata import ModelError, PolicyMetadata
+from agent.policy.onnx_policy import INPUT_NAME, OUTPUT_NAME
 from agent.robot import nao
 
-INPUT_NAME = "obs"
-OUTPUT_NAME = "action"
 
 
 class BatchPolicy:

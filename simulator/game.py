@@ -26,7 +26,7 @@ from agent.robot import ROBOT_TYPES, SEEN_PARTS
 from simulator import field as fld
 from simulator import referee as rules
 from simulator.messages import Cheats, perception_from_batch, vision_from_batch
-from simulator.monitor import MonitorGameState, MonitorRobot, header_message, update_message
+from simulator.monitor import MonitorGameState, MonitorRobot, MonitorScene
 from simulator.session import AgentState, PendingInit, encode_frame
 
 log = logging.getLogger(__name__)
@@ -97,6 +97,7 @@ class Game:
         self.time_s = 0.0
         self.quit_requested = False
         self._kicked: list[int] = []
+        self._full_state_requested = False
         self._selected: int | None = None  # agent id
         self._ball_pos = np.array(fld.CENTRE_SPOT_M)
         self._ball_vel = np.zeros(3)
@@ -142,10 +143,10 @@ class Game:
                 n_new += 1
                 new.place(k, x, y, z, 0.0, keep_joints=False)
                 continue
-            qa, qb = _qpos_range(old, src)
-            va, vb = _qvel_range(old, src)
-            na, nb = _qpos_range(new, k)
-            ma, mb = _qvel_range(new, k)
+            qa, qb = old.qpos_range(src)
+            va, vb = old.qvel_range(src)
+            na, nb = new.qpos_range(k)
+            ma, mb = new.qvel_range(k)
             new.data.qpos[na:nb] = old.data.qpos[qa:qb]
             new.data.qvel[ma:mb] = old.data.qvel[va:vb]
             for c, name in enumerate(new.layout.joint_names):
@@ -153,7 +154,8 @@ class Game:
                     cmd[k, c] = old_cmd[src, old.layout.joint_names.index(name)]
             new.frozen[k] = old.frozen[src]
             new.cal_offset_m[k] = old.cal_offset_m[src]
-            _carry_sensor_state(old, src, new, k)
+            # sensor memory (ACC lag, FRP hold, idle counter), so that the next readings do not jump
+            new.load_sensor_state(k, old.sensor_state(src))
         new.set_joint_speeds(cmd)
         new.place_ball(self._ball_pos, self._ball_vel)
         mujoco.mj_forward(new.model, new.data)
@@ -167,8 +169,8 @@ class Game:
         A robot frozen by the auto-disable emulation stays frozen (the real server's
         robot then hangs where it was put until a joint command wakes it, §10)."""
         w = self.world
-        qa, _ = _qpos_range(w, i)
-        va, vb = _qvel_range(w, i)
+        qa, _ = w.qpos_range(i)
+        va, vb = w.qvel_range(i)
         w.data.qpos[qa:qa + 3] = pos_m
         w.data.qvel[va:vb] = 0.0
         mujoco.mj_kinematics(w.model, w.data)
@@ -518,23 +520,29 @@ class Game:
         return {int(k): obs["players"][row] for row, k in enumerate(idx)}
 
     # ------------------------------------------------------------------ monitor / trainer
-    def _monitor_state(self) -> tuple[MonitorGameState, np.ndarray, list[MonitorRobot]]:
+    def monitor_scene(self) -> MonitorScene:
+        """What a monitor message describes now (:mod:`simulator.monitor`): game state, ball, every body."""
         gs = self.referee.state
         mgs = MonitorGameState(game_time_s=gs.game_time_s, play_mode=gs.play_mode, score_left=gs.score[0],
                                score_right=gs.score[1], half=gs.half, team_left=self.team_names[0],
                                team_right=self.team_names[1])
         robots: list[MonitorRobot] = []
-        if self.world is not None:
-            pos, rot = self.world.torso_pos_m(), self.world.torso_rotation()
-            robots = [MonitorRobot(side=b.state.side, unum=b.state.unum, torso_pos_m=tuple(pos[k]), torso_rot=rot[k])
-                      for k, b in enumerate(self.bodies)]
-        return mgs, self.ball_pos_m(), robots
+        sizes: dict[tuple[int, str], tuple[float, float, float]] = {}
+        w = self.world
+        if w is not None:
+            for k, b in enumerate(self.bodies):
+                names, pos, rot = w.body_poses(k)
+                robots.append(MonitorRobot(agent_id=b.state.agent_id, side=b.state.side, unum=b.state.unum,
+                                           robot_type=b.robot_type, body_names=names, body_pos_m=pos, body_rot=rot))
+                sizes.update({(b.robot_type, bs.name): bs.size_m for bs in w.specs[k].bodies})
+        ball_rot = w.ball_rotation() if w is not None else np.eye(3)
+        return MonitorScene(game=mgs, ball_pos_m=self.ball_pos_m(), ball_rot=ball_rot, robots=tuple(robots),
+                            body_sizes_m=sizes)
 
-    def monitor_header(self) -> bytes:
-        return _frame(header_message(*self._monitor_state()))
-
-    def monitor_update(self) -> bytes:
-        return _frame(update_message(*self._monitor_state()))
+    def take_monitor_full_state_request(self) -> bool:
+        """Whether a trainer sent ``(reqfullstate)`` since the last call (the next update is a header)."""
+        req, self._full_state_requested = self._full_state_requested, False
+        return req
 
     def handle_trainer_frame(self, frame: bytes, label: str) -> None:
         """Trainer commands from the monitor port (§3.10), realised now."""
@@ -618,37 +626,15 @@ class Game:
                                                               float(self.ball_pos_m()[1]), z_m=1.0))
         elif kind == "killsim":
             self.quit_requested = True
-        elif kind in ("reqfullstate", "getAck"):
+        elif kind == "reqfullstate":
+            self._full_state_requested = True
+        elif kind == "getAck":
             pass
         else:
             log.warning("%s: unknown trainer command %r", label, kind)
 
 
 # ---------------------------------------------------------------------- world helpers
-def _qpos_range(w, i: int) -> tuple[int, int]:
-    jid = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_JOINT, f"r{i}/root")
-    a = int(w.model.jnt_qposadr[jid])
-    return a, a + 7 + len(w.specs[i].joints)
-
-
-def _qvel_range(w, i: int) -> tuple[int, int]:
-    jid = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_JOINT, f"r{i}/root")
-    a = int(w.model.jnt_dofadr[jid])
-    return a, a + 6 + len(w.specs[i].joints)
-
-
-#: Per-robot sensor memory of the World (ACC lag, FRP hold, idle counter); carried over
-#: on a rebuild where present so that other robots' next readings do not jump.
-_SENSOR_STATE = ("_v_prev", "_acc", "_idle", "_frp_on", "_frp_f", "_frp_c")
-
-
-def _carry_sensor_state(old, src: int, new, k: int) -> None:
-    for name in _SENSOR_STATE:
-        a, b = getattr(old, name, None), getattr(new, name, None)
-        if isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape[1:] == b.shape[1:]:
-            b[k] = a[src]
-
-
 class _WorldIndex:
     """Per-World lookups the rules need every cycle (robot of each body, ball geom)."""
 

@@ -28,10 +28,9 @@ import math
 from xml.sax.saxutils import quoteattr
 
 from agent.robot import RobotSpec, nao
+from simulator.field import BALL_MASS_KG, BALL_RADIUS_M
 from simulator.physics_config import PhysicsConfig, config_hash
 
-BALL_RADIUS_M = 0.042
-BALL_MASS_KG = 0.026
 MAX_FIELD_ROBOTS = 29
 
 _FLOOR_BIT = 1
@@ -160,7 +159,6 @@ def build_mjcf(robots: list[int], config: PhysicsConfig, independent: bool) -> s
         f'conaffinity="{_FLOOR_BIT if independent else _ALL_BITS}"/>',
         "    </body>",
     ]
-    actuators: list[str] = []
     equalities: list[str] = []
     sensors: list[str] = []
     h, tau = cfg.timestep_s, cfg.motor_tau_s

@@ -19,8 +19,10 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 
-#: Server cycle length, s (fixed by the protocol).
-CYCLE_S = 0.02
+from agent.constants import CYCLE_S, GRAVITY_MPS2
+
+#: ``CYCLE_S`` is re-exported from ``agent.constants`` (many simulator and training modules import it from here).
+__all__ = ["CYCLE_S", "DEFAULT_PHYSICS", "PhysicsConfig", "config_hash"]
 
 
 @dataclass(frozen=True)
@@ -38,7 +40,7 @@ class PhysicsConfig:
     # friction rows R = R_normal / impratio: 0.25 reproduces the server's FDS slip
     # (5e-3 m/s/N per contact) for a standing robot; 0.5 fits the traces better (log)
     impratio: float = 0.5
-    gravity_mps2: float = -9.81
+    gravity_mps2: float = -GRAVITY_MPS2  # the server's gravity (agent.constants)
     # --- contacts (robot parts and ball against the floor / each other) --
     # (time constant s, damping ratio); MuJoCo clamps the time constant to >= 2 timesteps
     contact_solref: tuple[float, float] = (0.02, 1.0)

@@ -29,6 +29,7 @@ from typing import Sequence
 import numpy as np
 
 from agent.perception import PLAY_MODES
+from agent.team import MAX_PER_TYPE, MAX_PLAYERS, MAX_TWO_MOST_USED, MIN_TYPES
 from simulator import field as fld
 
 log = logging.getLogger(__name__)
@@ -98,10 +99,10 @@ def team_to_world(x_m: float, y_m: float, deg: float, side: int) -> tuple[float,
     return -x_m, -y_m, deg + 90.0
 
 
-MAX_ROBOTS_OF_ONE_TYPE = 7
-MIN_ROBOT_TYPES = 3
-MAX_SUM_TWO_TYPES = 9
-MAX_PLAYERS = 11
+#: Team composition limits (§1.6): one definition, the agent's team launcher's.
+MAX_ROBOTS_OF_ONE_TYPE = MAX_PER_TYPE
+MIN_ROBOT_TYPES = MIN_TYPES
+MAX_SUM_TWO_TYPES = MAX_TWO_MOST_USED
 
 
 def check_team_composition(types: Sequence[int]) -> str | None:

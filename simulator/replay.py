@@ -176,12 +176,7 @@ def run_replay(trace_path: str | Path, config: PhysicsConfig = DEFAULT_PHYSICS, 
             push_pending = False
         elif push_pending:
             target = next((px for kk, px in push_x if kk > k and px < 0), -3.3)
-            q = w.data.qpos
-            dx = target - w.head_pos_m()[0, 0]
-            q[w._root_q[0]] += dx
-            a, b = w._v_range[0]
-            w.data.qvel[a:b] = 0.0
-            w._kin_dirty = True
+            w.shift_robot_x(0, target - w.head_pos_m()[0, 0])
             pushes.append(k)
             push_pending = False
         if k >= 1:

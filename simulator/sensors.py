@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
-GRAVITY_MPS2 = np.array([0.0, 0.0, -9.81])
+from agent.constants import GRAVITY_MPS2
+
+#: Gravity as a world-frame vector (z up), m/s^2.
+GRAVITY_VEC_MPS2 = np.array([0.0, 0.0, -GRAVITY_MPS2])
 
 
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
@@ -39,7 +42,7 @@ def accelerometer(v_now_mps: np.ndarray, v_prev_mps: np.ndarray, rot: np.ndarray
     ``v_now``/``v_prev`` are torso linear velocities (world) at two consecutive
     pre-physics passes, ``rot`` (N, 3, 3) the torso orientation at the later one.
     """
-    a_world = (v_now_mps - v_prev_mps) / dt_s - GRAVITY_MPS2
+    a_world = (v_now_mps - v_prev_mps) / dt_s - GRAVITY_VEC_MPS2
     return np.einsum("nji,nj->ni", rot, a_world)
 
 

@@ -29,6 +29,7 @@ import threading
 import time
 from dataclasses import dataclass
 
+from agent.protocol import encode_frame
 from simulator.session import AgentSession, Connection, MonitorSession, SessionClosed
 
 log = logging.getLogger(__name__)
@@ -214,9 +215,9 @@ class SimServer:
         for st in states:
             st.synced = False
         if self._monitors and self.cycle % self.config.monitor_interval_cycles == 0:
-            update = game.monitor_update()
+            scene, full = game.monitor_scene(), game.take_monitor_full_state_request()
             for mon in list(self._monitors.values()):
-                self._guard(mon, mon.queue, update)
+                self._guard(mon, self._send_monitor, mon, mon.stream.update, scene, full)
         self.cycle += 1
 
     def _nobody_to_wait_for(self) -> bool:
@@ -301,8 +302,13 @@ class SimServer:
                 continue
             log.info("%s connected", sess.label)
             if not agent:
-                self._guard(sess, sess.queue, self._game.monitor_header())
+                self._guard(sess, self._send_monitor, sess, sess.stream.header, self._game.monitor_scene())
                 self._guard(sess, sess.flush)
+
+    @staticmethod
+    def _send_monitor(mon: MonitorSession, message, *args) -> None:
+        """Queue ``message(*args)`` (a :class:`simulator.monitor.MonitorStream` method), framed."""
+        mon.queue(encode_frame(message(*args).encode("ascii", errors="replace")))
 
     def _process_inputs(self) -> None:
         game = self._game

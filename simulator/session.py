@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 from agent.perception import Hear
 from agent.protocol import FrameDecoder, FrameTooLarge, encode_frame
+from simulator.monitor import MonitorStream
 
 __all__ = ["AgentSession", "AgentState", "Connection", "HearBudget", "MonitorSession", "PendingInit",
            "SessionClosed", "encode_frame"]
@@ -206,6 +207,7 @@ class MonitorSession(Connection):
     def __init__(self, sock: socket.socket, monitor_id: int, max_frame_bytes: int) -> None:
         super().__init__(sock, max_frame_bytes)
         self.monitor_id = monitor_id
+        self.stream = MonitorStream()  # what this monitor has been sent (its diff baseline)
 
     @property
     def label(self) -> str:

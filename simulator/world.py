@@ -15,9 +15,10 @@ from typing import Any, Sequence
 import mujoco
 import numpy as np
 
-from agent.perception import LANDMARK_NAMES, MAX_LINES, PLAY_MODES, PerceptionBatch
+from agent.constants import GRAVITY_MPS2
+from agent.perception import PerceptionBatch
 from agent.robot import RobotSpec, nao
-from simulator.mjcf import BALL_RADIUS_M, build_mjcf
+from simulator.mjcf import build_mjcf
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, PhysicsConfig, config_hash
 from simulator.sensors import accelerometer, quat_to_mat, reduce_foot_contacts, yaw_quat
 
@@ -142,7 +143,7 @@ class World:
         self._cmd = np.zeros((n, jl))
         #: (N, J) per-motor torque limit, N*m (config value; may be randomised by a trainer)
         self.torque_limit_nm = np.full((n, jl), float(config.torque_limit_nm))
-        self._acc = np.tile([0.0, 0.0, 9.81], (n, 1))
+        self._acc = np.tile([0.0, 0.0, GRAVITY_MPS2], (n, 1))
         self._v_prev = np.zeros((n, 3))
         self._frp_f = np.zeros((n, sl, 3))
         self._frp_c = np.zeros((n, sl, 3))
@@ -216,7 +217,6 @@ class World:
         self._eq_to_flat = np.full(m.neq, -1, np.int64)
         self._eq_to_flat[self._eq_flat] = np.arange(self._eq_flat.size)
         self._flat_robot = np.nonzero(self._jvalid)[0]
-        self._robot_dofs = [np.arange(a, b) for a, b in self._v_range]
         self._efc_equality = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
         self._dsbl_sensor = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         # _resolve: motor of each dof (-1: none) and the bodies whose xfrc_applied reach it
@@ -334,6 +334,69 @@ class World:
         self._drag_skip[-1] = True
         self._kin_dirty = True
 
+    # ------------------------------------------------------------------ per-robot state
+    #: Per-robot sensor memory: ACC lag (``v_prev``, ``acc``), auto-disable idle count, FRP hold.
+    SENSOR_STATE = ("v_prev", "acc", "idle", "frp_on", "frp_f", "frp_c")
+
+    def qpos_range(self, i: int) -> tuple[int, int]:
+        """``data.qpos`` slice bounds of robot ``i``: root (3 position + 4 quaternion) then its hinges."""
+        return self._q_range[i]
+
+    def qvel_range(self, i: int) -> tuple[int, int]:
+        """``data.qvel`` (dof) slice bounds of robot ``i``: root (6) then its hinges."""
+        return self._v_range[i]
+
+    def ball_qvel_range(self) -> tuple[int, int]:
+        """``data.qvel`` (dof) slice bounds of the ball's free joint (6)."""
+        return self._ball_v, self._ball_v + 6
+
+    def shift_robot_x(self, i: int, dx_m: float) -> None:
+        """Move robot ``i`` by ``dx_m`` along x (orientation and joints kept), velocities zeroed.
+
+        Unlike ``place``, the FRP memory and this cycle's drag are left as they are (a push,
+        not a beam)."""
+        self.data.qpos[self._root_q[i]] += dx_m
+        a, b = self._v_range[i]
+        self.data.qvel[a:b] = 0.0
+        self._kin_dirty = True
+
+    def reset_robot_state(self, i: int) -> None:
+        """Robot ``i``'s sensor and motor memory as right after a fresh start at rest.
+
+        Accelerometer (0, 0, 9.81) with no lag from the motion before (the previous torso
+        velocity is taken as 0: call it after a placement zeroed the velocities), no foot
+        contact average, auto-disable idle count 0 and not frozen, zero joint commands, and
+        the motors' compliance compensation (previous substep's soft-row offset, see
+        ``config.motor_compensate``) at zero, as in a freshly built World. Leaves the
+        FRP contact flags (``place`` clears them), the pose and the solver state alone."""
+        self._v_prev[i] = 0.0  # the placement zeroed the velocity: no acceleration spike next cycle
+        self._acc[i] = (0.0, 0.0, GRAVITY_MPS2)
+        self._idle[i] = 0
+        self.frozen[i] = False
+        self._cmd[i] = 0.0
+        self._frp_f[i] = 0.0
+        self._frp_c[i] = 0.0
+        if self._motor_comp is not None:  # None when PhysicsConfig.motor_compensate is off
+            self._motor_comp[self._flat_robot == i] = 0.0
+
+    def sensor_state(self, i: int) -> dict[str, np.ndarray]:
+        """A copy of robot ``i``'s sensor memory (keys ``SENSOR_STATE``), e.g. to carry a
+        robot into a rebuilt World with ``load_sensor_state``."""
+        return {name: np.copy(getattr(self, "_" + name)[i]) for name in self.SENSOR_STATE}
+
+    def load_sensor_state(self, i: int, state: dict[str, np.ndarray]) -> None:
+        """Set robot ``i``'s sensor memory from ``sensor_state()`` of this or another World;
+        entries whose shape does not fit this World's layout (other force sensors) are skipped."""
+        for name, value in state.items():
+            a = getattr(self, "_" + name)
+            if a.shape[1:] == np.shape(value):
+                a[i] = value
+
+    def refresh_kinematics(self) -> None:
+        """Body poses (``data.xpos``/``xmat``/...) of the current state: ``mj_kinematics`` if
+        anything moved since the last pass, else nothing (the perception does the same)."""
+        self._kin()
+
     # ------------------------------------------------------------------ stepping
     def _torso_v(self) -> np.ndarray:
         return self.data.qvel[self._root_v3]
@@ -402,7 +465,7 @@ class World:
             self._frp_on[live] = on[live]
             self._frp_f[live] = np.where(on[..., None], f_avg, 0.0)[live]
             self._frp_c[live] = np.where(on[..., None], c_avg, 0.0)[live]
-            acc[self.frozen] = (0.0, 0.0, 9.81)
+            acc[self.frozen] = (0.0, 0.0, GRAVITY_MPS2)
         else:
             self._frp_on[:] = on
             self._frp_f[:] = np.where(on[..., None], f_avg, 0.0)
@@ -749,6 +812,13 @@ class World:
         ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"r{i}/{name}") for i in range(self.n)]
         return self.data.xpos[ids].copy()
 
+    def body_poses(self, i: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        """Robot ``i``'s bodies in its spec order: names, (B, 3) centres and (B, 3, 3) world-from-body."""
+        self._kin()
+        names = tuple(b.name for b in self.specs[i].bodies)
+        ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"r{i}/{n}") for n in names]
+        return names, self.data.xpos[ids].copy(), self.data.xmat[ids].reshape(-1, 3, 3).copy()
+
     def com_pos_m(self) -> np.ndarray:
         """(N, 3) whole-robot centre of mass, world."""
         self._kin()
@@ -763,6 +833,12 @@ class World:
     def ball_pos_m(self) -> np.ndarray:
         """(3,) ball centre, world."""
         return self.data.qpos[self._ball_q : self._ball_q + 3].copy()
+
+    def ball_rotation(self) -> np.ndarray:
+        """(3, 3) world-from-ball."""
+        m = np.empty(9)
+        mujoco.mju_quat2Mat(m, self.data.qpos[self._ball_q + 3 : self._ball_q + 7])
+        return m.reshape(3, 3)
 
     def ball_vel_mps(self) -> np.ndarray:
         """(3,) ball linear velocity, world."""
@@ -965,12 +1041,3 @@ class ParallelWorld:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def _concat_batches(batches: list[PerceptionBatch]) -> PerceptionBatch:
-    import dataclasses
-
-    if len(batches) == 1:
-        return batches[0]
-    fields = {f.name: np.concatenate([getattr(b, f.name) for b in batches], axis=0) for f in dataclasses.fields(PerceptionBatch)}
-    return PerceptionBatch(**fields)

@@ -507,7 +507,7 @@ def test_monitor_header_matches_recording(server):
     cut = "(RSG 0 1)"
     assert header[:header.index(cut) + len(cut)] == real[:real.index(cut) + len(cut)]
     update = mon.recv(timeout_s=2.0)  # periodic updates follow (every 0.04 s)
-    assert update.startswith("((time ") and "(RSG 0 1)" in update
+    assert update.startswith("((time ") and "(RDS 0 1)" in update
     sexp_parse(header)
     sexp_parse(update)
     mon.close()

@@ -23,13 +23,12 @@ import torch
 from torch import nn
 
 from agent.policy.metadata import PolicyMetadata
+from agent.policy.onnx_policy import INPUT_NAME, OUTPUT_NAME, store_metadata
 from training.checkpoint import checkpoint_dir, read_state
 from training.ppo import MODEL_FILE, VECNORM_FILE
 
 log = logging.getLogger(__name__)
 
-INPUT_NAME = "obs"
-OUTPUT_NAME = "action"
 OPSET = 17
 
 
@@ -123,7 +122,7 @@ def export_onnx(checkpoint: Path, out_path: Path, orientation_bias_deg: float | 
         dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}}, opset_version=OPSET, dynamo=False,
     )
     model = onnx.load(str(out_path))
-    onnx.helper.set_model_props(model, meta.to_props())
+    store_metadata(model, meta)
     onnx.checker.check_model(model)
     onnx.save(model, str(out_path))
     _ship_zpredictor(state, out_path)

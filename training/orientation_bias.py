@@ -65,18 +65,11 @@ def measure(policy: Callable[[np.ndarray], np.ndarray], robot_type: int, episode
 
 
 def write_bias_to_onnx(path: Path, bias_deg: float, out: Path | None = None) -> None:
-    """Set ``orientation_bias_deg`` in an exported policy's metadata (in place or to ``out``)."""
-    import onnx
+    """Set ``orientation_bias_deg`` in an exported policy's metadata (in place or to ``out``;
+    through the policy metadata writer, ``agent.policy.onnx_policy.update_metadata``)."""
+    from agent.policy.onnx_policy import update_metadata
 
-    model = onnx.load(str(path))
-    for p in model.metadata_props:
-        if p.key == "orientation_bias_deg":
-            p.value = str(float(bias_deg))
-            break
-    else:
-        e = model.metadata_props.add()
-        e.key, e.value = "orientation_bias_deg", str(float(bias_deg))
-    onnx.save(model, str(out or path))
+    update_metadata(path, out, orientation_bias_deg=float(bias_deg))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 
 from agent.action import DEFAULT_K, TargetHold
+from agent.constants import GRAVITY_MPS2
 from agent.observation import OBS_LAYOUT_VERSION, build_observation, observation_size
 from agent.perception import PLAY_MODES, PerceptionBatch
 from agent.robot import RobotSpec, nao
@@ -38,7 +39,7 @@ from agent.protocol.rounding import round_like_text
 from agent.worldmodel import WorldModel, WorldState, ZPredictor
 from agent.worldmodel.state import reset_robots
 from simulator.physics_config import DEFAULT_PHYSICS, PhysicsConfig, config_hash
-from simulator.placement import PLACE_CLEARANCE_M, clear_solver_state, place_standing, standing_torso_z_m
+from simulator.placement import PLACE_CLEARANCE_M, place_standing, standing_torso_z_m
 from simulator.world import World
 from training.config import RandomizationConfig
 
@@ -70,7 +71,7 @@ def refresh_kinematics(world: World) -> None:
     state at the 1e-9 level -- depends on whether someone read body poses in between. Once
     the World takes its drag inputs from one consistent pass this call changes nothing
     (it is lazy: the vision cycle's own pass is then skipped)."""
-    world._kin()
+    world.refresh_kinematics()
 
 
 def merge_states(mask: np.ndarray, new: WorldState, old: WorldState) -> WorldState:
@@ -188,10 +189,6 @@ class SimBatch:
         if r.extra_latency_cycles > 0:
             self.delay[i] = ACTION_DELAY_CYCLES + g.integers(0, r.extra_latency_cycles + 1)
 
-    def _clear_solver_state(self, i: int) -> None:
-        """Forget robot ``i``'s solver warm start and applied forces (``simulator.placement``)."""
-        clear_solver_state(self.world, self._dofs[i], np.array(self._bodies[i]))
-
     def _corrupt(self, p: PerceptionBatch) -> PerceptionBatch:
         """Apply the sensor-side randomisation to a perception (in place)."""
         r, g = self.rand, self.rng
@@ -246,7 +243,7 @@ class SimBatch:
         self.hold.age[mask] = 0
         self._hist[:, mask] = 0.0
         p = self.world.perceive()
-        p.acc_mps2[mask] = (0.0, 0.0, 9.81)  # at rest after the beam (the real robot waited for PlayOn)
+        p.acc_mps2[mask] = (0.0, 0.0, GRAVITY_MPS2)  # at rest after the beam (the real robot waited for PlayOn)
         p.gyro_dps[mask] = 0.0
         p = self._corrupt(p)
         fresh = self.wm.update(reset_robots(self.state, mask), p)

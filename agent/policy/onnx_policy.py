@@ -8,6 +8,7 @@ not ONNX, no/invalid metadata, made for something else, wrong tensor shapes -- i
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -118,7 +119,6 @@ def write_random_policy(path: str | Path, metadata: PolicyMetadata, hidden: tupl
                         seed: int = 0) -> Path:
     """Write an MLP ``obs -> tanh layers -> action`` with random weights and ``metadata``
     (for tests and benchmarks; needs the ``onnx`` package)."""
-    import onnx
     from onnx import TensorProto, helper, numpy_helper
 
     rng = np.random.default_rng(seed)
@@ -146,8 +146,38 @@ def save_policy_graph(graph: "object", metadata: PolicyMetadata, path: str | Pat
 
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
-    helper.set_model_props(model, metadata.to_props())
+    store_metadata(model, metadata)
     onnx.checker.check_model(model)
     path = Path(path)
     onnx.save(model, str(path))
     return path
+
+
+def store_metadata(model: "object", metadata: PolicyMetadata) -> None:
+    """Write ``metadata`` into an ``onnx.ModelProto``'s ``metadata_props`` (in memory).
+
+    The one writer of policy metadata: every key of ``metadata.to_props()`` is set, in
+    place where the model has it already, else appended (in field order); other props
+    are kept. The reader is ``PolicyMetadata.from_props``."""
+    props = metadata.to_props()
+    for p in model.metadata_props:  # type: ignore[attr-defined]
+        if p.key in props:
+            p.value = props.pop(p.key)
+    for k, v in props.items():
+        e = model.metadata_props.add()  # type: ignore[attr-defined]
+        e.key, e.value = k, v
+
+
+def update_metadata(path: str | Path, out: str | Path | None = None, **changes: object) -> PolicyMetadata:
+    """Change fields of a policy file's metadata (e.g. ``orientation_bias_deg=-3.0``) and
+    save it in place or to ``out``; returns the new metadata. Raises ModelError if the
+    file carries no valid policy metadata (needs the ``onnx`` package)."""
+    import onnx
+
+    path = Path(path)
+    model = onnx.load(str(path))
+    meta = PolicyMetadata.from_props({p.key: p.value for p in model.metadata_props}, source=str(path))
+    meta = dataclasses.replace(meta, **changes)
+    store_metadata(model, meta)
+    onnx.save(model, str(out or path))
+    return meta

@@ -15,7 +15,7 @@ from agent.protocol.commands import (
     say_command, scene_command,
 )
 from agent.protocol.errors import FrameTooLarge, ProtocolError
-from agent.protocol.framing import DEFAULT_MAX_FRAME_BYTES, FrameDecoder, encode_frame
+from agent.protocol.framing import DEFAULT_MAX_FRAME_BYTES, MAX_CLIENT_FRAME_BYTES, FrameDecoder, encode_frame
 from agent.protocol.perception_codec import encode_perception, parse_perception
 from agent.protocol.trainer import (
     DROP_BALL, KILLSIM, REQ_FULL_STATE, AgentTrainerCommand, BallCommand, KickOffCommand,
@@ -29,7 +29,7 @@ __all__ = [
     "SYN", "AgentCommand", "BeamCommand", "InitCommand", "JointCommand", "SayCommand", "SceneCommand",
     "SynCommand", "beam_command", "init_command", "is_valid_say_message", "joint_speed_command",
     "parse_agent_commands", "say_command", "scene_command",
-    "FrameTooLarge", "ProtocolError", "DEFAULT_MAX_FRAME_BYTES", "FrameDecoder", "encode_frame",
+    "FrameTooLarge", "ProtocolError", "DEFAULT_MAX_FRAME_BYTES", "MAX_CLIENT_FRAME_BYTES", "FrameDecoder", "encode_frame",
     "encode_perception", "parse_perception", "ServerCodec", "SimSparkCodec", "get_codec",
     "DROP_BALL", "KILLSIM", "REQ_FULL_STATE", "AgentTrainerCommand", "BallCommand", "KickOffCommand",
     "PlayModeCommand", "ScoreCommand", "SimpleTrainerCommand", "TargetCommand", "TimeCommand",

@@ -7,8 +7,13 @@ import struct
 from agent.protocol.errors import FrameTooLarge
 
 HEADER_BYTES = 4
-#: Default limit: the real server reads at most 64 KiB per message.
-DEFAULT_MAX_FRAME_BYTES = 64 * 1024
+#: What a SimSpark server accepts from a client (agent or monitor port): the real server
+#: reads at most 64 KiB per message and rejects a longer frame. The embedded server
+#: applies the same limit; a receiver of server messages may allow more (see
+#: ``agent.connection.MAX_PERCEPTION_FRAME_BYTES``).
+MAX_CLIENT_FRAME_BYTES = 64 * 1024
+#: ``FrameDecoder``'s default limit: the server-side one.
+DEFAULT_MAX_FRAME_BYTES = MAX_CLIENT_FRAME_BYTES
 _MAX_U32 = 0xFFFFFFFF
 
 

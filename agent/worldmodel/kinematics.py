@@ -12,10 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agent.constants import DEG
 from agent.robot import RobotSpec
 from agent.worldmodel.rotation import chain_product, hinge_matrices, homogeneous_rodrigues, skew
-
-DEG = np.pi / 180.0
 
 
 @dataclass(frozen=True)

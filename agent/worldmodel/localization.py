@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agent.constants import DEG
 from agent.perception import LANDMARK_NAMES
 from agent.robot import LANDMARKS
 from agent.worldmodel.rotation import exp_so3, rot_z, skew
 
-DEG = np.pi / 180.0
 SIGMA_RANGE_REL = 0.000965
 SIGMA_FIXED_M = 0.007  # calibration offset (+-0.005 per axis) and 0.01 rounding
 SIGMA_ANGLE_RAD = 0.14 * DEG  # between the horizontal (0.148) and vertical (0.1225) sigma

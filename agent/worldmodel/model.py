@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agent.constants import CYCLE_S, DEG, GRAVITY_MPS2
 from agent.perception import PerceptionBatch
 from agent.robot import RobotSpec
 from agent.worldmodel.kinematics import HeadGeometry
@@ -35,10 +36,6 @@ from agent.worldmodel.localization import LANDMARK_XYZ_M, landmark_vectors_from_
 from agent.worldmodel.rotation import exp_so3, skew, tilt_from_gravity
 from agent.worldmodel.state import WorldState
 from agent.worldmodel.zpredictor import LegKinematicsZ, ZFeatures, ZPredictor
-
-DEG = np.pi / 180.0
-CYCLE_S = 0.02
-GRAVITY_MPS2 = 9.81
 
 
 @dataclass(frozen=True)

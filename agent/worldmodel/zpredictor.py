@@ -23,6 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from agent.constants import GRAVITY_MPS2
 from agent.robot import RobotSpec
 from agent.worldmodel.kinematics import SoleGeometry
 
@@ -38,6 +39,13 @@ class ZFeatures:
     force_contact: np.ndarray  # (N, S) bool
     force_c_m: np.ndarray  # (N, S, 3)
     force_f_n: np.ndarray  # (N, S, 3)
+
+    @classmethod
+    def upright_at_rest(cls, joint_deg: np.ndarray, n_sensors: int) -> "ZFeatures":
+        """One robot (N = 1) in ``joint_deg`` ((J,) deg), torso upright, at rest (ACC
+        (0, 0, 9.81), no gyro), no foot contact."""
+        return cls(np.asarray(joint_deg, float)[None], np.eye(3)[None], np.zeros((1, 3)), np.array([[0.0, 0.0, GRAVITY_MPS2]]),
+                   np.zeros((1, n_sensors), bool), np.zeros((1, n_sensors, 3)), np.zeros((1, n_sensors, 3)))
 
 
 @runtime_checkable
@@ -166,9 +174,7 @@ class LinearZPredictor:
                       d.get("meta", {}))
             # every feature must be computable: evaluate once on a neutral input
             n_s = len(spec.force_sensors)
-            probe = ZFeatures(np.zeros((1, len(spec.joint_names))), np.eye(3)[None], np.zeros((1, 3)),
-                              np.array([[0.0, 0.0, 9.81]]), np.zeros((1, n_s), bool), np.zeros((1, n_s, 3)),
-                              np.zeros((1, n_s, 3)))
+            probe = ZFeatures.upright_at_rest(np.zeros(len(spec.joint_names)), n_s)
             if not np.isfinite(out.predict(probe)).all():
                 raise ValueError("non-finite prediction")
         except ZPredictorFileError:
