@@ -24,23 +24,6 @@ REAL_ROBOT = REAL[14]  # header with one type-0 NAO of team "Rec" (left, unum 1)
 N_STATIC = 35  # top-level nodes before the ball: lights, field, skybox, goals, walls, flags, 21 empty
 
 
-@pytest.fixture
-def server():
-    from simulator.server import start_server
-
-    handles = []
-
-    def make(**kw):
-        h = start_server(sync_timeout_s=30.0, **kw)
-        handles.append(h)
-        return h
-
-    yield make
-    for h in handles:
-        h.stop()
-        assert h.error is None, h.error
-
-
 # --------------------------------------------------------------------------- helpers
 def split(msg: str) -> tuple[list, str, list]:
     """(game-state predicates, "RSG"/"RDS", top-level scene nodes)."""
@@ -90,7 +73,7 @@ def until(mon: Client, pred, limit: int = 200) -> str:
 
 # --------------------------------------------------------------------------- tests
 def test_header_static_part_is_the_real_one(server):
-    h = server()
+    h = server(sync_timeout_s=30.0)
     mon = Client(h.monitor_port)
     ours = mon.recv()
     mon.close()
@@ -109,7 +92,7 @@ def test_header_static_part_is_the_real_one(server):
 
 
 def test_robot_subtree_structure_and_poses(server):
-    h = server(play_mode="PlayOn")
+    h = server(sync_timeout_s=30.0, play_mode="PlayOn")
     mon = Client(h.monitor_port)
     first = mon.recv()
     c, _ = join(h.agent_port, team="Rec")
@@ -154,7 +137,7 @@ def test_robot_subtree_structure_and_poses(server):
 
 
 def test_diffs_real_syntax_shape_and_rate(server):
-    h = server(play_mode="PlayOn")
+    h = server(sync_timeout_s=30.0, play_mode="PlayOn")
     mon = Client(h.monitor_port)
     c, _ = join(h.agent_port)
     header = until(mon, lambda m: "(RSG 0 1)" in m and "matLeft" in m)
@@ -188,7 +171,7 @@ def test_diffs_real_syntax_shape_and_rate(server):
 
 
 def test_game_state_predicates_only_when_changed(server):
-    h = server()
+    h = server(sync_timeout_s=30.0)
     mon = Client(h.monitor_port)
     gs, _, _ = split(mon.recv())
     assert ["play_mode", "0"] in gs

@@ -126,23 +126,6 @@ def step(c: Client, cmd: str = "", n: int = 1) -> list[str]:
     return out
 
 
-@pytest.fixture
-def server():
-    from simulator.server import start_server
-
-    handles = []
-
-    def make(**kw):
-        h = start_server(**kw)
-        handles.append(h)
-        return h
-
-    yield make
-    for h in handles:
-        h.stop()
-        assert h.error is None, h.error
-
-
 def expected_order(robot_type: int, vision: bool, forces: set[str]) -> list[str]:
     """The real predicate order (§3.7) for a message without hear."""
     from agent.robot import nao
