@@ -12,7 +12,6 @@ import json
 import socket
 
 import numpy as np
-import pytest
 
 from agent.perception import PLAY_MODES
 from agent.protocol.sexp import parse as sexp_parse
