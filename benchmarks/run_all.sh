@@ -16,6 +16,8 @@ $BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --worker
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --episodes-per-extent 20 --workers 2 --plots docs/img/eval --out benchmarks/eval_stop_type0.json \
     --no-progress > /dev/null
+$PY benchmarks/bench_randomization.py --model models/sprint_type0.onnx --episodes 100 \
+    --out benchmarks/randomization_type0.json > /dev/null                 # cost of each randomisation
 $PY -m training.plots runs/sprint_type0 docs/img/sprint_type0_curve.png
 [ -d runs/stop_type0 ] && $PY -m training.plots runs/stop_type0 docs/img/stop_type0_curve.png
 echo done
