@@ -418,6 +418,9 @@ class World:
         acc = accelerometer(v_now, self._v_prev, self._torso_rot_from_q(), CYCLE_S)
         self._v_prev = v_now
         cmd = self._cmd[self._jvalid]
+        # drag reads body poses: refresh them so that the physics never depends on whether
+        # someone (perception, monitor, a trainer) read poses since the last step
+        self._kin()
         self._apply_drag()
         if self._pair_g is not None:
             gf = m.geom_friction[self._pair_g]

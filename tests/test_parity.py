@@ -6,8 +6,8 @@ every policy step. Both paths run the same code: ``simulator.placement.place_sta
 (the env's reset and the server's training placement, which also clears the motors'
 compliance compensation), the World's per-robot noise stream restarted from the seed, a
 vision cycle at the placement, the one-cycle action delay, joint speeds rounded as the
-command text rounds them, and a kinematics pass after every step
-(``training.simloop.refresh_kinematics``: the World's drag depends on it).
+command text rounds them, and the World's drag taken from fresh body poses at every step
+(``World.step``), whoever read poses in between.
 
 The agent side reads as ``agent.runtime.run`` does in sync mode: the newest of the queued
 messages (the server runs ahead during its sync warm-up, §3.3), so after the warm-up it is

@@ -302,3 +302,20 @@ def test_a_runaway_robot_is_restored_locally():
     assert np.isfinite(w.data.qpos).all()
     assert np.allclose(w.torso_pos_m()[0], before[0], atol=1e-6)
     assert np.linalg.norm(w.torso_pos_m()[1] - before[1]) < 0.01  # the other one just went on standing
+
+
+def test_physics_does_not_depend_on_who_reads_body_poses():
+    """Reading poses (perception, monitor, trainer) between steps must not change the motion."""
+    rng = np.random.default_rng(4)
+    cmds = rng.uniform(-6, 6, (120, 2, 22))
+    out = []
+    for read in (False, True):
+        w = World([0, 0], seed=0)
+        for k, c in enumerate(cmds):
+            w.set_joint_speeds(c)
+            w.step()
+            if read and k % 2:
+                w.body_poses(0)
+                w.com_pos_m()
+        out.append(w.data.qpos.copy())
+    np.testing.assert_array_equal(out[0], out[1])

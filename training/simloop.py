@@ -55,23 +55,9 @@ QUANTUM = 0.01
 SPEED_DECIMALS = 4
 
 __all__ = ["ACTION_DELAY_CYCLES", "CONTROL_PERIOD_CYCLES", "PLACE_CLEARANCE_M", "QUANTUM", "SPEED_DECIMALS", "SimBatch",
-           "merge_states", "refresh_kinematics", "standing_torso_z_m", "unsupported_randomization"]
+           "merge_states", "standing_torso_z_m", "unsupported_randomization"]
 
 _OBS_TAKES_COUNTER = "counter" in inspect.signature(build_observation).parameters
-
-
-def refresh_kinematics(world: World) -> None:
-    """Body poses of the state after the last step (``mj_kinematics``), as the server has them
-    every cycle: its game reads ground-truth body positions after each step (seen players,
-    ball touches), the batched loop otherwise only on vision cycles.
-
-    Needed for observation parity: ``World._apply_drag`` combines ``data.xipos`` (refreshed
-    by any kinematics pass after a step) with ``data.subtree_com``/``data.cvel`` (left from
-    the last substep), so the next step's drag -- and, through the solver, every later
-    state at the 1e-9 level -- depends on whether someone read body poses in between. Once
-    the World takes its drag inputs from one consistent pass this call changes nothing
-    (it is lazy: the vision cycle's own pass is then skipped)."""
-    world.refresh_kinematics()
 
 
 def merge_states(mask: np.ndarray, new: WorldState, old: WorldState) -> WorldState:
@@ -281,7 +267,6 @@ class SimBatch:
                     self._hist[0][rows] = round_like_text(np.asarray(speeds, float)[rows], SPEED_DECIMALS)
             w.set_joint_speeds(self._hist[self.delay, self._rows])
             w.step()
-            refresh_kinematics(w)
             p = self._corrupt(w.perceive())
             self.state = self.wm.update(self.state, p)
             self.cycle_count += 1
