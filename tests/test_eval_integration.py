@@ -117,6 +117,16 @@ def test_randomized_episodes_differ_from_the_official_start(models):
     assert not np.allclose([e.xyz_m[0, :2] for e in turned], [e.xyz_m[0, :2] for e in plain], atol=1e-3)
 
 
+def test_randomize_reaches_the_worker_processes(models):
+    from evaluation.parallel import run_parallel
+    from evaluation.tasks import SprintTask, run_task
+
+    tasks = [SprintTask(str(models["hold"]), "paper", 2, 0, 0.3, randomize=r) for r in ((), (("heading_deg", 30.0),))]
+    out = {bool(o["task"].randomize): o["episodes"] for o in run_parallel(run_task, tasks, 2, False, 0)}
+    # the per-episode metrics computed in the workers differ only if the workers applied it
+    assert [e["heading_dev_deg"] for e in out[False]] != [e["heading_dev_deg"] for e in out[True]]
+
+
 def test_cli_randomize_is_recorded_and_checked(models, capsys):
     from evaluation.cli import main
 

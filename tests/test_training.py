@@ -70,6 +70,41 @@ def test_sprint_terminates_on_fall_and_on_finish_line():
     assert SprintConfig().fall_z_m == 0.27 and SprintConfig().finish_x_m == 14.0
 
 
+def test_sprint_reward_shaping_and_up_vector_fall():
+    cfg = SprintConfig(alive_bonus=0.15, fall_penalty=0.5)
+    env = SprintEnv(0, 2, seed=3, cfg=cfg)
+    env.reset()
+    w = env.sim.world
+    hold = np.tile(_action_for_pose(env.start_pose_deg), (2, 1))
+    for _ in range(5):
+        x0 = w.torso_pos_m()[:, 0].copy()
+        _, rew, term, _, _ = env.step(hold)
+        assert not term.any()
+        np.testing.assert_allclose(rew, w.torso_pos_m()[:, 0] - x0 + 0.15, atol=1e-6)
+    # an up-vector threshold no torso reaches (up z <= 1): the first step is a fall by that rule
+    # alone (the torso stays high), and penalised
+    env = SprintEnv(0, 2, seed=3, cfg=SprintConfig(alive_bonus=0.15, fall_penalty=0.5, fall_up_z=1.01))
+    env.reset()
+    x0 = env.sim.world.torso_pos_m()[:, 0].copy()
+    _, rew, term, _, infos = env.step(hold)
+    assert term.all() and all(i["fell"] for i in infos)
+    assert all(i["terminal_observation"] is not None for i in infos) and min(i["distance_m"] for i in infos) > -0.01
+    assert (rew < -0.4).all() and (rew > -0.6).all()  # -0.5 + a sub-cm x change
+    assert SprintConfig().alive_bonus == 0.0 and SprintConfig().fall_penalty == 0.0 and SprintConfig().fall_up_z == 0.0
+
+
+def test_config_values_are_checked():
+    from training.config import PPOConfig, RandomizationConfig
+
+    for bad in ({"mass_scale": "0.05"}, {"extra_latency_cycles": 1.5}, {"beam_noise": 1}, {"heading_deg": -1.0}):
+        with pytest.raises(ValueError):
+            RandomizationConfig(**bad)
+    for bad in ({"target_kl": "0.01"}, {"target_kl": 0.0}, {"n_epochs": 2.5}, {"learning_rate": -1.0}):
+        with pytest.raises(ValueError):
+            PPOConfig(**bad)
+    assert PPOConfig(target_kl=0.02).target_kl == 0.02
+
+
 def test_stop_reward_is_pose_distance_decrease_plus_survival_and_success_after_2s():
     start = _pose(0, SPRINT_START_POSE)
     hold_start = _action_for_pose(start)
@@ -228,3 +263,13 @@ def test_resume_with_ppo_overrides(trained_run: Path, tmp_path: Path):
     # the networks are fixed by the checkpoint: such a change is refused with a message
     assert main(["sprint", "--steps", str(steps0 + 8192), "--out", str(run), "--resume", str(run), "--no-progress",
                  "--ppo-config", '{"hidden": [32, 32]}']) == 2
+    # run-size fields have their own flags; bad values are refused, not saved
+    for bad in ('{"n_envs": 16}', '{"target_kl": "0.01"}', '[1]'):
+        assert main(["sprint", "--steps", str(steps0 + 8192), "--out", str(run), "--resume", str(run), "--no-progress",
+                     "--ppo-config", bad]) == 2
+    assert read_state(run)["ppo"]["target_kl"] == 0.015
+    # a later resume without the flag keeps the overrides
+    assert main(["sprint", "--steps", str(steps0 + 8192), "--envs", "16", "--workers", "0", "--out", str(run),
+                 "--resume", str(run), "--no-progress"]) == 0
+    m = PPO.load(run / "checkpoint" / "model.zip", device="cpu")
+    assert m.target_kl == 0.015 and read_state(run)["ppo"]["target_kl"] == 0.015

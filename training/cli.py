@@ -74,6 +74,12 @@ def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[An
         task = replace(task, **json.loads(args.task_config))
     if args.ppo_config:
         over = json.loads(args.ppo_config)
+        if not isinstance(over, dict):
+            raise ValueError("--ppo-config must be a JSON object")
+        flags = {"n_envs": "--envs", "n_workers": "--workers", "n_steps": "--n-steps", "total_steps": "--steps"}
+        given = sorted(set(over) & set(flags))
+        if given:
+            raise ValueError(f"--ppo-config: set {given} with {', '.join(flags[k] for k in given)}")
         if state is not None:
             from training.ppo import RESUMABLE_FIELDS
 

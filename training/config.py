@@ -6,8 +6,11 @@ plain dicts (``asdict``) for the run's JSON files and the exported metadata.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+import numbers
+from dataclasses import asdict, dataclass, fields
 from typing import Any
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,19 @@ class RandomizationConfig:
     vision_drop_prob: float = 0.0
     beam_noise: bool = False
     heading_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("bool", bool):
+                if not isinstance(v, (bool, np.bool_)):
+                    raise ValueError(f"RandomizationConfig.{f.name} must be true or false, got {v!r}")
+                continue
+            integral = f.type in ("int", int)
+            ok = isinstance(v, numbers.Integral if integral else numbers.Real) and not isinstance(v, (bool, np.bool_))
+            if not ok or v < 0:
+                kind = "integer" if integral else "number"
+                raise ValueError(f"RandomizationConfig.{f.name} must be a non-negative {kind}, got {v!r}")
 
     def active(self) -> dict[str, Any]:
         """The fields that differ from their defaults."""
@@ -122,6 +138,17 @@ class PPOConfig:
     total_steps: int = 200_000_000
 
     def __post_init__(self) -> None:
+        for name in ("learning_rate", "clip_range", "ent_coef", "vf_coef", "max_grad_norm", "gamma", "gae_lambda", "clip_obs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or v < 0:
+                raise ValueError(f"PPOConfig.{name} must be a non-negative number, got {v!r}")
+        for name in ("n_envs", "n_steps", "batch_size", "n_epochs", "n_workers", "total_steps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
+                raise ValueError(f"PPOConfig.{name} must be a non-negative integer, got {v!r}")
+        if self.target_kl is not None and (isinstance(self.target_kl, bool) or not isinstance(self.target_kl, numbers.Real)
+                                           or self.target_kl <= 0):
+            raise ValueError(f"PPOConfig.target_kl must be a positive number or null, got {self.target_kl!r}")
         if self.n_envs * self.n_steps < 4096:
             raise ValueError(f"one rollout must be >= 4096 steps, got n_envs*n_steps = {self.n_envs * self.n_steps}")
         if self.n_envs % max(1, self.n_workers):

@@ -78,9 +78,9 @@ def save_learner(model: PPO, directory: Path) -> None:
         venv.save(str(directory / VECNORM_FILE))
 
 
-#: PPOConfig fields a resumed run may change (the rest are fixed by the saved networks/buffers).
+#: PPOConfig fields a resumed run may change (the rest are fixed by the saved networks).
 RESUMABLE_FIELDS = ("learning_rate", "linear_lr_schedule", "clip_range", "target_kl", "ent_coef", "vf_coef",
-                    "max_grad_norm", "n_epochs", "batch_size", "gamma", "gae_lambda")
+                    "max_grad_norm", "n_epochs", "batch_size", "n_steps", "gamma", "gae_lambda")
 
 
 def load_learner(directory: Path, venv: VecEnv, tensorboard_dir: str | None, cfg: PPOConfig | None = None) -> PPO:
@@ -91,13 +91,9 @@ def load_learner(directory: Path, venv: VecEnv, tensorboard_dir: str | None, cfg
     vn.training = True
     custom = None
     if cfg is not None:
-        custom = {
-            "learning_rate": _schedule(cfg.learning_rate, cfg.linear_lr_schedule),
-            "clip_range": _schedule(cfg.clip_range, cfg.linear_lr_schedule),
-            "target_kl": cfg.target_kl, "ent_coef": cfg.ent_coef, "vf_coef": cfg.vf_coef,
-            "max_grad_norm": cfg.max_grad_norm, "n_epochs": cfg.n_epochs, "batch_size": cfg.batch_size,
-            "gamma": cfg.gamma, "gae_lambda": cfg.gae_lambda,
-        }
+        custom = {f: getattr(cfg, f) for f in RESUMABLE_FIELDS if f != "linear_lr_schedule"}
+        custom["learning_rate"] = _schedule(cfg.learning_rate, cfg.linear_lr_schedule)
+        custom["clip_range"] = _schedule(cfg.clip_range, cfg.linear_lr_schedule)
     model = PPO.load(directory / MODEL_FILE, env=vn, device="cpu", tensorboard_log=tensorboard_dir, custom_objects=custom)
     if cfg is not None:
         vn.gamma = cfg.gamma
