@@ -227,6 +227,7 @@ class EpisodeRun:
     rec: MessageRecorder
     t_move_s: float | None = None
     cheats: bool | None = None  # whether the server sends mypos/myorien (known at the first vision cycle)
+    unposed: bool = False  # the moves ended before the joints reached the start pose (logged)
 
     def latest_torso(self, robot: Any) -> tuple[np.ndarray, float] | None:
         """(torso xyz, up z) of the newest sample the measurement uses, or None (cheats, not a vision cycle)."""
@@ -265,6 +266,10 @@ def _drive_episode(conn: Any, trainer: Any, robot: Any, loop: Any, start_x_m: fl
                         trainer.move_ball(*MAGMA_BALL_M)
                 return
             ep.t_move_s = rec.samples[-1].time_s + 0.02 if rec.samples else 0.0  # the first free cycle
+            if not posed():
+                ep.unposed = True
+                log.warning("episode starts unposed: the joints did not reach the sprint start pose within %.1f s "
+                            "of trainer moves (tolerance %.1f deg)", HOLD_MAX_CYCLES * 0.02, HOLD_TOL_DEG)
         if ep.cheats is None and rec.samples and rec.samples[-1].vision:
             ep.cheats = _has_cheats(rec.samples[-1])
         if check(ep):

@@ -59,7 +59,7 @@ def _fallen(side: str, facing_deg: float, side_push_mps: float, push_mps: float,
     sim.w.set_joint_pose(0, dict(STAND_POSE))
     sim.hold(STAND_POSE, 25)
     rot = sim.w.torso_rotation()[0]
-    v0, _ = sim.w._v_range[0]
+    v0, _ = sim.w.qvel_range(0)
     sim.w.data.qvel[v0:v0 + 3] += (1.0 if side == FRONT else -1.0) * push_mps * rot[:, 1] + side_push_mps * rot[:, 0]
     rng = np.random.default_rng(seed)
     pose = {n: STAND_POSE.get(n, 0.0) + rng.uniform(-jitter_deg, jitter_deg) for n in ROBOT.body_joint_names}
