@@ -44,6 +44,7 @@ def test_stop_sweep_on_a_server_with_mypos(monkeypatch, capsys):
         rc = main(_stop_cli(handle, "--episodes-per-extent", "2", "--extents", "0.42,0.84"))
     finally:
         handle.stop()
+    assert handle.error is None, handle.error
     assert rc == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["position_source"] == "server_mypos" and res["simulator"].startswith("server 127.0.0.1:")
@@ -81,6 +82,7 @@ def test_stop_sweep_without_mypos_says_so(capsys, caplog):
             rc = main(_stop_cli(handle, "--episodes-per-extent", "1", "--extents", "0.42"))
     finally:
         handle.stop()
+    assert handle.error is None, handle.error
     out = capsys.readouterr()
     assert rc == 0 and "Traceback" not in out.err + out.out
     res = json.loads(out.out.strip().splitlines()[-1])
@@ -108,6 +110,7 @@ def test_pose_holding_policies_hand_over_after_the_extent_and_succeed(tmp_path):
                                                             ses.take_first_message())[0])
     finally:
         handle.stop()
+    assert handle.error is None, handle.error
     for extent, ep in zip((0.42, 0.48), episodes):
         assert not ep.fell and ep.handover == round(extent / 0.06)
         assert ep.success and ep.end_reason == "success"  # stable for 2 s after the hand-over

@@ -161,9 +161,12 @@ def store_metadata(model: "object", metadata: PolicyMetadata) -> None:
     are kept. The reader is ``PolicyMetadata.from_props``."""
     props = metadata.to_props()
     for p in model.metadata_props:  # type: ignore[attr-defined]
-        if p.key in props:
-            p.value = props.pop(p.key)
+        if p.key in props:  # every copy of a duplicated key, so no reader sees a stale one
+            p.value = props[p.key]
+    present = {p.key for p in model.metadata_props}  # type: ignore[attr-defined]
     for k, v in props.items():
+        if k in present:
+            continue
         e = model.metadata_props.add()  # type: ignore[attr-defined]
         e.key, e.value = k, v
 
