@@ -9,7 +9,7 @@ $PY benchmarks/run_replay_all.py                                   # fidelity vs
 $PY benchmarks/bench_heading.py                                    # world-model heading vs myorien
 $PY benchmarks/bench_parser.py > benchmarks/parser_results.txt     # parse/encode speed
 $PY benchmarks/bench_cycle.py > benchmarks/cycle_results.json      # control cycle, other core busy
-$BIN/agent-sim bench --robots 64 --seconds 10 --json > benchmarks/sim_bench.json
+$PY benchmarks/bench_sim_repeat.py --runs 3 --robots 64 --seconds 10 --out benchmarks/sim_bench.json > /dev/null
 $PY benchmarks/bench_env.py --envs 32 --workers 2 --seconds 20 --json benchmarks/env_bench.json
 $BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --workers 2 \
     --plots docs/img/eval --out benchmarks/eval_sprint_type0.json --no-progress > /dev/null
