@@ -18,6 +18,10 @@ $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models
     --no-progress > /dev/null
 $PY benchmarks/bench_randomization.py --model models/sprint_type0.onnx --episodes 100 \
     --out benchmarks/randomization_type0.json > /dev/null                 # cost of each randomisation
+$BIN/agent-export runs/sprint_type0_v2 /tmp/sprint_type0_v2.onnx                # the unshipped v2 run
+$BIN/agent-eval sprint --model /tmp/sprint_type0_v2.onnx --episodes 1000 --workers 2 \
+    --out benchmarks/eval_sprint_type0_v2.json --no-progress > /dev/null
 $PY -m training.plots runs/sprint_type0 docs/img/sprint_type0_curve.png
+$PY -m training.plots runs/sprint_type0_v2 docs/img/sprint_type0_v2_curve.png
 [ -d runs/stop_type0 ] && $PY -m training.plots runs/stop_type0 docs/img/stop_type0_curve.png
 echo done

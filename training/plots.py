@@ -34,7 +34,7 @@ def plot_progress(run_dir: Path, out_png: Path, title: str | None = None) -> Pat
     steps_m = [s / 1e6 for s in p["steps"]]
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
     panels = [
-        ("mean_reward", "episode reward (m of x progress)"),
+        ("mean_reward", "episode reward (x progress m + shaping)"),
         ("speed_mps", "episode speed (m/s)"),
         ("episode_length", "episode length (policy steps of 60 ms)"),
         ("fall_rate", "share of episodes ending in a fall"),
