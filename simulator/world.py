@@ -226,6 +226,7 @@ class World:
         self._motor_subtree = np.ascontiguousarray(anc[:, m.dof_bodyid[self._jv_flat]].T)
         self._dof_motor = np.full(m.nv, -1, np.int64)
         self._dof_motor[self._jv_flat] = np.arange(self._jv_flat.size)
+        self._body_ids: dict[int, tuple[tuple[str, ...], np.ndarray]] = {}  # body_poses: robot -> (names, ids)
         self._integrate = (
             mujoco.mj_Euler if int(m.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_EULER) else mujoco.mj_implicit
         )
@@ -818,8 +819,12 @@ class World:
     def body_poses(self, i: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
         """Robot ``i``'s bodies in its spec order: names, (B, 3) centres and (B, 3, 3) world-from-body."""
         self._kin()
-        names = tuple(b.name for b in self.specs[i].bodies)
-        ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"r{i}/{n}") for n in names]
+        cached = self._body_ids.get(i)
+        if cached is None:
+            names = tuple(b.name for b in self.specs[i].bodies)
+            ids = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"r{i}/{n}") for n in names])
+            cached = self._body_ids[i] = (names, ids)
+        names, ids = cached
         return names, self.data.xpos[ids].copy(), self.data.xmat[ids].reshape(-1, 3, 3).copy()
 
     def com_pos_m(self) -> np.ndarray:
