@@ -85,7 +85,6 @@ class KeyframeBehavior(Behavior):
     def reset(self) -> None:
         self._index = 0
         self._elapsed_s = 0.0
-        self._done = False
         self._settled = 0  # consecutive settled cycles in the last pose
 
     @property

@@ -435,14 +435,13 @@ def run_external_stop_episode(conn: Any, trainer: Any, robot: Any, init: Any, mo
                               first_message: str | None, cfg: Any = None) -> tuple[Episode | None, str]:
     """One stop episode: sprint from (-14, 0) for ``extent_s``, then stop until the success test, a fall or the
     time limit (``cfg``: ``training.config.StopConfig``)."""
-    from behaviors.keyframe import pose_vector
-    from behaviors.learned import STOP_POSE
     from training.config import StopConfig
+    from training.envs import stop_pose_deg, stop_pose_stable
 
     cfg = cfg or StopConfig()
     driver = _stop_loop(robot, init, models_dir, extent_s)
     body = np.array([robot.joint_names.index(j) for j in robot.body_joint_names])
-    pose_deg = np.nan_to_num(pose_vector(robot, STOP_POSE), nan=0.0)[body]
+    pose_deg = stop_pose_deg(robot.robot_type)[body]
     needed = int(round(cfg.stable_for_s / VISION_PERIOD_S))
     state = {"stable": 0, "success": False}
 
@@ -457,9 +456,8 @@ def run_external_stop_episode(conn: Any, trainer: Any, robot: Any, init: Any, mo
         if h is None:
             return driver.sprint_start_s is None and last.time_s - ep.t_move_s > PREPARE_MAX_S
         if last.vision and last.time_s > h + 1e-9:
-            err = float(np.max(np.abs(last.joint_deg[body] - pose_deg)))
-            still = float(np.max(np.abs(last.gyro_dps))) <= cfg.stable_gyro_dps
-            state["stable"] = state["stable"] + 1 if err <= cfg.stable_joint_err_deg and still else 0
+            stable = bool(stop_pose_stable(last.joint_deg[body], pose_deg, last.gyro_dps, cfg))
+            state["stable"] = state["stable"] + 1 if stable else 0
             if state["stable"] >= needed:
                 state["success"] = True
                 return True

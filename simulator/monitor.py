@@ -53,6 +53,7 @@ ENVIRONMENT = (
     "(BallMass 0.026)(RuleGoalPauseTime 3)(RuleKickInPauseTime 1)(RuleHalfTime 300)"
 )
 
+_IDENTITY_SLT = "(SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1)"
 #: The static part of the real scene graph (everything before the ball), verbatim from the recording.
 STATIC_FIELD_RSG = (
     '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 -10 10 10 1)(nd Light (setDiffuse 1 1 1 1) (setAmbient 0.8 0.8'
@@ -92,30 +93,9 @@ STATIC_FIELD_RSG = (
     '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 -15 -10 0 1))'
     '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 15 10 0 1))'
     '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 15 -10 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
-    '(nd TRF (SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1))'
+    + ("(nd TRF " + _IDENTITY_SLT + ")") * 21  # the recording's 21 empty identity transforms
 )
 
-_IDENTITY_SLT = "(SLT 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1)"
 #: The fixed rotation between the torso / head transform and its mesh (as in the recording).
 _MESH_ROT_SLT = "(SLT -1 3.82137e-15 8.74228e-08 -0 8.74228e-08 4.37114e-08 1 0 0 1 -4.37114e-08 0 0 0 0 1)"
 #: The hidden selection ring under every torso.

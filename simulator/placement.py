@@ -50,16 +50,6 @@ def clear_solver_state(world, dofs: np.ndarray, bodies: np.ndarray) -> None:
     d.xfrc_applied[bodies] = 0.0
 
 
-def reset_sensor_memory(world, i: int) -> None:
-    """Robot ``i``'s sensors and motor memory as right after a placement at rest (see the
-    module docstring and ``World.reset_robot_state``): also the foot-pressure averages and
-    the motors' compliance compensation, which a freshly built World starts at zero; left
-    over from the motion before, they would make the first steps after a placement depend
-    on what the robot did before it (an env reset after an episode, the server's robot
-    after init and warm-up)."""
-    world.reset_robot_state(i)
-
-
 def place_standing(world, i: int, x_m: float, y_m: float, facing_deg: float, pose_deg: np.ndarray, z_m: float,
                    dofs: np.ndarray | None = None, bodies: np.ndarray | None = None) -> None:
     """Place robot ``i`` standing in ``pose_deg`` ((J,) layout order) with its torso centre at
@@ -67,7 +57,7 @@ def place_standing(world, i: int, x_m: float, y_m: float, facing_deg: float, pos
     clear_solver_state(world, robot_dofs(world, i) if dofs is None else dofs, robot_bodies(world, i) if bodies is None else bodies)
     world.set_joint_pose(i, np.asarray(pose_deg, float))
     world.place_facing(i, float(x_m), float(y_m), float(z_m), float(facing_deg), keep_joints=True)
-    reset_sensor_memory(world, i)
+    world.reset_robot_state(i)  # sensors, FRP averages, motor compensation: as a fresh World
 
 
 def place_ball_at_rest(world, pos_m) -> None:

@@ -29,15 +29,17 @@ import threading
 import time
 from dataclasses import dataclass
 
+from agent.constants import CYCLE_S
 from agent.protocol import encode_frame
+from agent.protocol.framing import MAX_CLIENT_FRAME_BYTES
 from simulator.session import AgentSession, Connection, MonitorSession, SessionClosed
 
 log = logging.getLogger(__name__)
 
-CYCLE_S = 0.02
 #: select timeout of one sync attempt (NetControl::BlockOnReadMessages).
 SYNC_ATTEMPT_S = 1.0
-MAX_FRAME_BYTES = 64 * 1024
+#: Frames over this from a client are rejected, as the real server does.
+MAX_FRAME_BYTES = MAX_CLIENT_FRAME_BYTES
 
 
 @dataclass

@@ -844,9 +844,7 @@ class World:
 
     def ball_rotation(self) -> np.ndarray:
         """(3, 3) world-from-ball."""
-        m = np.empty(9)
-        mujoco.mju_quat2Mat(m, self.data.qpos[self._ball_q + 3 : self._ball_q + 7])
-        return m.reshape(3, 3)
+        return quat_to_mat(self.data.qpos[None, self._ball_q + 3 : self._ball_q + 7])[0]
 
     def ball_vel_mps(self) -> np.ndarray:
         """(3,) ball linear velocity, world."""

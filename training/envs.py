@@ -151,6 +151,15 @@ def stop_pose_deg(robot_type: int) -> np.ndarray:
     return _pose(robot_type, STOP_POSE)
 
 
+def stop_pose_stable(body_joint_deg: np.ndarray, target_deg: np.ndarray, angvel_dps: np.ndarray, cfg: StopConfig) -> np.ndarray:
+    """The stop task's *stable* test (per leading row): every body joint within
+    ``cfg.stable_joint_err_deg`` of ``target_deg`` and every torso angular-velocity component
+    (deg/s; the gyro on a server) at most ``cfg.stable_gyro_dps``."""
+    err = np.abs(np.asarray(body_joint_deg) - target_deg).max(axis=-1)
+    still = np.abs(np.asarray(angvel_dps)).max(axis=-1) <= cfg.stable_gyro_dps
+    return (err <= cfg.stable_joint_err_deg) & still
+
+
 class _BatchedTaskEnv:
     """Shared plumbing: spaces, episode bookkeeping, auto-reset."""
 
@@ -374,14 +383,16 @@ class SprintEnv(_BatchedTaskEnv):
             self.in_slot[r] = True
             self.slot_robot[e] = r
 
+    def _per_env(self, rows: np.ndarray) -> np.ndarray:
+        """Per-robot ``rows`` of the world -> the rows of the env slots' robots."""
+        return rows[self.slot_robot] if self.keyframe_start else rows
+
     def _env_pos_m(self) -> np.ndarray:
-        pos = self.sim.world.torso_pos_m()
-        return pos[self.slot_robot] if self.keyframe_start else pos
+        return self._per_env(self.sim.world.torso_pos_m())
 
     def _env_up_z(self) -> np.ndarray:
         """(num_envs,) world z of each env robot's torso up-vector."""
-        up_z = self.sim.world.torso_rotation()[:, 2, 2]
-        return up_z[self.slot_robot] if self.keyframe_start else up_z
+        return self._per_env(self.sim.world.torso_rotation()[:, 2, 2])
 
     def _obs(self) -> np.ndarray:
         if not self.keyframe_start:
@@ -400,7 +411,7 @@ class SprintEnv(_BatchedTaskEnv):
         self._refill_slots(mask, self._settled, 2 * self._prelude_max_steps)
 
     def step(self, actions: np.ndarray) -> tuple:
-        w, c = self.sim.world, self.cfg
+        c = self.cfg
         pos0 = self._env_pos_m()
         if self.keyframe_start:
             self._advance(np.asarray(actions))
@@ -536,9 +547,8 @@ class StopEnv(_BatchedTaskEnv):
         rew = (self.prev_dist - dist) + c.survive_bonus
         self.prev_dist = dist
         fell = z < c.fall_z_m
-        err = np.abs(sim.world.joint_deg()[r][:, sim.body_idx] - self.target_deg).max(axis=1)
-        still = np.degrees(np.abs(sim.world.torso_angvel_rad_s()[r])).max(axis=1) <= c.stable_gyro_dps
-        stable = (err <= c.stable_joint_err_deg) & still & ~fell
+        stable = stop_pose_stable(sim.world.joint_deg()[r][:, sim.body_idx], self.target_deg,
+                                  np.degrees(sim.world.torso_angvel_rad_s()[r]), c) & ~fell
         self.stable_steps = np.where(stable, self.stable_steps + 1, 0)
         success = self.stable_steps >= self.stable_steps_needed
         term = fell | success
