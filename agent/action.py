@@ -86,6 +86,13 @@ def targets_from_action(x: np.ndarray, robot: RobotSpec) -> np.ndarray:
     return out
 
 
+def action_from_targets(targets_deg: np.ndarray, robot: RobotSpec) -> np.ndarray:
+    """Target angles (N, B) in degrees -> the policy output x (N, B) that maps to them
+    (the inverse of ``targets_from_action``; targets outside a joint's range give |x| > 1)."""
+    t = joint_tables(robot)
+    return (np.asarray(targets_deg, float) - t.min_deg) / t.half_span_deg - 1.0
+
+
 def speeds_from_targets(targets_deg: np.ndarray, joint_deg: np.ndarray, robot: RobotSpec, k: float = DEFAULT_K) -> np.ndarray:
     """Targets and current angles (N, B) of the body joints (deg) -> speeds (N, B) in rad/s."""
     t = joint_tables(robot)

@@ -1,0 +1,155 @@
+"""Optimise the parametric gait (``training.gait``) for the sprint task with CMA-ES.
+
+    python -m training.gait_search --out runs/gait_type0 --generations 150
+    python -m training.gait_search --out runs/gait_type0 --resume      # continue
+    python -m training.gait_search --out runs/gait_type0_20s --init runs/gait_type0/best.json --episode-s 20 --sigma 0.15
+
+Every candidate runs ``--repeats`` episodes of the sprint env (``training.envs.SprintEnv``:
+the agent's world model, action mapping, delay and noise in the loop, placed start) for
+``--episode-s`` seconds. Fitness (maximised; in m)::
+
+    f = dx - lateral_w * |dy| - fall_w * fell + survive_w * t_survived_s
+
+averaged over the repeats. Writes ``search.csv`` (one row per generation), ``state.json``
+(CMA-ES state, to resume) and ``best.json`` (the best mean gait so far, re-evaluated on
+``--repeats`` fresh episodes each generation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from agent.robot import nao
+from training.cmaes import CMAES
+from training.config import RandomizationConfig, SprintConfig
+from training.envs import STEP_S, make_vec_env
+from training.gait import PARAM_NAMES, PeriodicGait, initial_params, param_scales
+
+log = logging.getLogger("training.gait_search")
+
+
+@dataclass(frozen=True)
+class GaitFitness:
+    """Weights of the fitness (see the module docstring)."""
+
+    lateral_w: float = 0.5
+    fall_w: float = 2.0
+    survive_w: float = 0.1
+
+
+def rollout_gaits(venv, params: np.ndarray, robot_type: int, episode_s: float) -> dict[str, np.ndarray]:
+    """Run one episode per row of ``params`` (rows = env slots) and return per-row ``dx``,
+    ``dy`` (m), ``fell`` and ``t_s`` (time until the fall or the end)."""
+    n = venv.num_envs
+    if len(params) != n:
+        raise ValueError(f"{len(params)} gaits for {n} envs")
+    gait = PeriodicGait(params, nao(robot_type))
+    venv.reset()
+    steps = int(round(episode_s / STEP_S))
+    done = np.zeros(n, bool)
+    out = {"dx": np.zeros(n), "dy": np.zeros(n), "fell": np.zeros(n, bool), "t_s": np.full(n, steps * STEP_S)}
+    for k in range(steps):
+        _, _, dones, infos = venv.step(gait.actions(k * STEP_S).astype(np.float32))
+        for i in np.flatnonzero(dones & ~done):
+            info = infos[i]
+            if "displacement_m" in info:
+                out["dx"][i], out["dy"][i] = info["displacement_m"]
+            out["fell"][i] = bool(info.get("fell", False))
+            out["t_s"][i] = (k + 1) * STEP_S
+        done |= dones
+        if done.all():
+            break
+    return out
+
+
+def score(r: dict[str, np.ndarray], w: GaitFitness) -> np.ndarray:
+    return r["dx"] - w.lateral_w * np.abs(r["dy"]) - w.fall_w * r["fell"] + w.survive_w * r["t_s"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m training.gait_search", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/state.json")
+    p.add_argument("--robot-type", type=int, default=0)
+    p.add_argument("--generations", type=int, default=150)
+    p.add_argument("--popsize", type=int, default=24)
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--episode-s", type=float, default=8.0)
+    p.add_argument("--sigma", type=float, default=0.5, help="initial step size in units of each parameter's scale")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--init", type=Path, default=None, help="start from the gait of this best.json (new search)")
+    p.add_argument("--randomize", default="", help="JSON of RandomizationConfig fields for the evaluation episodes")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    args.out.mkdir(parents=True, exist_ok=True)
+    x0, scale = initial_params(), param_scales()
+    if args.init is not None:
+        from training.clone import load_gait_params
+
+        x0 = load_gait_params(args.init)
+    es = CMAES(np.zeros_like(x0), args.sigma, popsize=args.popsize, seed=args.seed)
+    state_file, csv_file, best_file = args.out / "state.json", args.out / "search.csv", args.out / "best.json"
+    best = {"fitness": -np.inf}
+    if args.resume and state_file.exists():
+        es.load_state(json.loads(state_file.read_text()))
+        if best_file.exists():
+            best = json.loads(best_file.read_text())
+        log.info("resumed at generation %d (best %.3f)", es.generation, best["fitness"])
+    w = GaitFitness()
+    rand = RandomizationConfig(**json.loads(args.randomize)) if args.randomize else RandomizationConfig()
+    cfg = SprintConfig(time_limit_s=args.episode_s)  # truncation on the last step reports the displacement
+    n_rows = (es.lam + 1) * args.repeats  # candidates + the current mean
+    n_envs = -(-n_rows // max(args.workers, 1)) * max(args.workers, 1)  # padded with copies of the mean
+    venv = make_vec_env("sprint", args.robot_type, n_envs, args.workers, args.seed + es.generation, cfg, rand)
+    new_csv = not csv_file.exists() or not args.resume
+    with csv_file.open("w" if new_csv else "a", newline="") as fh:
+        writer = csv.writer(fh)
+        if new_csv:
+            writer.writerow(["generation", "wall_s", "sigma", "best_candidate", "mean_fitness", "mean_dx_m", "mean_dy_m",
+                             "mean_falls", "mean_t_s"])
+        t0 = time.time()
+        try:
+            for _ in range(args.generations):
+                z = es.ask()
+                cand = np.vstack([z, es.mean[None]])
+                params = x0 + cand * scale
+                rows = np.repeat(params, args.repeats, axis=0)
+                rows = np.vstack([rows, np.repeat(params[-1:], n_envs - n_rows, axis=0)])
+                r = {k: v[:n_rows] for k, v in rollout_gaits(venv, rows, args.robot_type, args.episode_s).items()}
+                f = score(r, w).reshape(-1, args.repeats).mean(axis=1)
+                es.tell(-f[:-1])
+                mean_rows = slice(es.lam * args.repeats, None)
+                stats = {k: float(np.mean(v[mean_rows])) for k, v in r.items()}
+                writer.writerow([es.generation, round(time.time() - t0, 1), round(es.sigma, 4), round(float(f[:-1].max()), 3),
+                                 round(float(f[-1]), 3), round(stats["dx"], 3), round(stats["dy"], 3), stats["fell"], round(stats["t_s"], 2)])
+                fh.flush()
+                log.info("gen %d: best cand %.3f, mean %.3f (dx %.2f m, falls %.2f, t %.1f s), sigma %.3f", es.generation,
+                         f[:-1].max(), f[-1], stats["dx"], stats["fell"], stats["t_s"], es.sigma)
+                if f[-1] > best["fitness"]:
+                    best = {"fitness": float(f[-1]), "generation": es.generation, "params": dict(zip(PARAM_NAMES, params[-1].tolist())),
+                            "episode_s": args.episode_s, "repeats": args.repeats, "robot_type": args.robot_type,
+                            "dx_m": stats["dx"], "dy_m": stats["dy"], "falls": stats["fell"], "weights": asdict(w)}
+                    best_file.write_text(json.dumps(best, indent=1))
+                state_file.write_text(json.dumps(es.state()))
+        except KeyboardInterrupt:
+            log.info("interrupted at generation %d", es.generation)
+        finally:
+            venv.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
