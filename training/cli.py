@@ -51,6 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ppo-config", default=None,
                    help='JSON overrides of training.config.PPOConfig, e.g. \'{"target_kl": 0.02}\' '
                         "(on --resume only training.ppo.RESUMABLE_FIELDS: learning rate, clip range, target KL, ...)")
+    p.add_argument("--init-gait", type=Path, default=None,
+                   help="sprint, new run: start from this scripted gait (best.json of training.gait_search) "
+                        "cloned into the policy (training.clone)")
+    p.add_argument("--clone-config", default=None, help="JSON overrides of training.clone.CloneConfig")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     return p
 
@@ -136,6 +140,19 @@ def main(argv: list[str] | None = None) -> int:
     done_steps = int(state["steps"]) if state else 0
     wall_offset = float(state["wall_time_s"]) if state else 0.0
 
+    if args.init_gait is not None and (state is not None or args.task != "sprint"):
+        log.error("--init-gait starts a new sprint run (not with --resume or for %s)", args.task)
+        return 2
+    gait_params = clone_cfg = None
+    if args.init_gait is not None:
+        from training.clone import CloneConfig, load_gait_params
+
+        try:
+            gait_params = load_gait_params(args.init_gait)
+            clone_cfg = replace(CloneConfig(), **json.loads(args.clone_config or "{}"))
+        except (ValueError, TypeError) as e:
+            log.error("%s", e)
+            return 2
     zpredictor = _zpredictor_file(args, state)
     if zpredictor:
         from agent.worldmodel.zpredictor import LinearZPredictor, ZPredictorFileError
@@ -153,6 +170,19 @@ def main(argv: list[str] | None = None) -> int:
         log.info("resumed %s at %d steps (%.0f s of training so far)", args.resume, model.num_timesteps, wall_offset)
     else:
         model = build_ppo(wrap_normalize(venv, ppo_cfg), ppo_cfg, args.seed, tb_dir)
+    init: dict[str, Any] = {}
+    if gait_params is not None:
+        import time
+
+        from training.clone import clone_gait
+
+        t0 = time.time()
+        stats = clone_gait(model, gait_params, robot_type, clone_cfg, seed=args.seed)
+        wall_offset += time.time() - t0
+        init = {"init_gait": {"file": str(args.init_gait), "clone": to_dict(clone_cfg), **stats, "wall_s": round(time.time() - t0, 1)}}
+        log.info("cloned the gait of %s: %s", args.init_gait, init["init_gait"])
+    elif state is not None and "init_gait" in state:
+        init = {"init_gait": state["init_gait"]}
     base_state = {
         "task": args.task,
         "robot_type": robot_type,
@@ -162,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         "randomization": to_dict(rand_cfg),
         "commands": commands,
         **run_info(args.task, robot_type, zpredictor),
+        **init,
     }
     if state is not None and state.get("physics_hash") and state["physics_hash"] != base_state["physics_hash"]:
         log.warning("the simulator physics changed since this checkpoint (%s -> %s): the policy continues "
@@ -176,6 +207,9 @@ def main(argv: list[str] | None = None) -> int:
 
     def save(m: Any, steps: int, wall_time_s: float) -> None:
         write_checkpoint(m, out, dict(base_state, steps=int(steps), wall_time_s=round(wall_time_s, 1)))
+
+    if gait_params is not None:
+        save(model, model.num_timesteps, wall_offset)  # the cloned policy itself, before any PPO update
 
     cb = TrainingCallback(out / "progress.csv", save, ppo_cfg.total_steps, args.checkpoint_minutes * 60.0, wall_offset, progress_bar=not args.no_progress)
 

@@ -45,9 +45,12 @@ class GaitFitness:
     survive_w: float = 0.1
 
 
-def rollout_gaits(venv, params: np.ndarray, robot_type: int, episode_s: float) -> dict[str, np.ndarray]:
+def rollout_gaits(venv, params: np.ndarray, robot_type: int, episode_s: float, action_noise: float = 0.0,
+                  rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
     """Run one episode per row of ``params`` (rows = env slots) and return per-row ``dx``,
-    ``dy`` (m), ``fell`` and ``t_s`` (time until the fall or the end)."""
+    ``dy`` (m), ``fell`` and ``t_s`` (time until the fall or the end). ``action_noise``: std of
+    Gaussian noise added to every executed action (x units), to score robustness: without
+    it the gait is open loop and every repeat of a candidate is the same deterministic run."""
     n = venv.num_envs
     if len(params) != n:
         raise ValueError(f"{len(params)} gaits for {n} envs")
@@ -56,8 +59,12 @@ def rollout_gaits(venv, params: np.ndarray, robot_type: int, episode_s: float) -
     steps = int(round(episode_s / STEP_S))
     done = np.zeros(n, bool)
     out = {"dx": np.zeros(n), "dy": np.zeros(n), "fell": np.zeros(n, bool), "t_s": np.full(n, steps * STEP_S)}
+    rng = rng if rng is not None else np.random.default_rng(0)
     for k in range(steps):
-        _, _, dones, infos = venv.step(gait.actions(k * STEP_S).astype(np.float32))
+        x = gait.actions(k * STEP_S)
+        if action_noise > 0:
+            x = np.clip(x + rng.normal(0.0, action_noise, x.shape), -1.0, 1.0)
+        _, _, dones, infos = venv.step(x.astype(np.float32))
         for i in np.flatnonzero(dones & ~done):
             info = infos[i]
             if "displacement_m" in info:
@@ -86,6 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sigma", type=float, default=0.5, help="initial step size in units of each parameter's scale")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--action-noise", type=float, default=0.0, help="std of Gaussian noise on the executed actions (x units)")
     p.add_argument("--init", type=Path, default=None, help="start from the gait of this best.json (new search)")
     p.add_argument("--randomize", default="", help="JSON of RandomizationConfig fields for the evaluation episodes")
     return p
@@ -121,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
             writer.writerow(["generation", "wall_s", "sigma", "best_candidate", "mean_fitness", "mean_dx_m", "mean_dy_m",
                              "mean_falls", "mean_t_s"])
         t0 = time.time()
+        noise_rng = np.random.default_rng(args.seed + 1000 * es.generation)
         try:
             for _ in range(args.generations):
                 z = es.ask()
@@ -128,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
                 params = x0 + cand * scale
                 rows = np.repeat(params, args.repeats, axis=0)
                 rows = np.vstack([rows, np.repeat(params[-1:], n_envs - n_rows, axis=0)])
-                r = {k: v[:n_rows] for k, v in rollout_gaits(venv, rows, args.robot_type, args.episode_s).items()}
+                r = rollout_gaits(venv, rows, args.robot_type, args.episode_s, args.action_noise, noise_rng)
+                r = {k: v[:n_rows] for k, v in r.items()}
                 f = score(r, w).reshape(-1, args.repeats).mean(axis=1)
                 es.tell(-f[:-1])
                 mean_rows = slice(es.lam * args.repeats, None)
@@ -140,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
                          f[:-1].max(), f[-1], stats["dx"], stats["fell"], stats["t_s"], es.sigma)
                 if f[-1] > best["fitness"]:
                     best = {"fitness": float(f[-1]), "generation": es.generation, "params": dict(zip(PARAM_NAMES, params[-1].tolist())),
-                            "episode_s": args.episode_s, "repeats": args.repeats, "robot_type": args.robot_type,
+                            "episode_s": args.episode_s, "repeats": args.repeats, "action_noise": args.action_noise, "robot_type": args.robot_type,
                             "dx_m": stats["dx"], "dy_m": stats["dy"], "falls": stats["fell"], "weights": asdict(w)}
                     best_file.write_text(json.dumps(best, indent=1))
                 state_file.write_text(json.dumps(es.state()))
