@@ -105,7 +105,7 @@ def test_agent_train_init_gait_clones_the_gait_into_the_policy(tmp_path) -> None
                "--no-progress"])
     assert rc == 0
     state = read_state(out)
-    info = state["init_gait"]
+    info = state["init_clone"]
     assert info["samples"] == 800
     # the labels' variance around their mean is what an untrained (constant) actor would leave
     g = PeriodicGait(initial_params(), nao(0))
@@ -145,3 +145,19 @@ def test_rollout_gaits_is_deterministic_open_loop_and_noise_makes_repeats_differ
     f = score(r, GaitFitness())
     assert f.shape == (4,) and np.isfinite(f).all()
     venv.close()
+
+
+def test_agent_train_stop_init_pose_clones_the_hold_the_pose_teacher(tmp_path) -> None:
+    from agent.paths import models_dir
+    from training.checkpoint import read_state
+    from training.cli import main
+
+    sprint = models_dir() / "sprint_type0.onnx"
+    out = tmp_path / "stop"
+    rc = main(["stop", "--steps", "0", "--envs", "4", "--workers", "0", "--n-steps", "1024", "--out", str(out),
+               "--sprint-model", str(sprint), "--init-stop", "hold",
+               "--clone-config", '{"collect_steps": 400, "epochs": 60, "batch_size": 64}', "--no-progress"])
+    assert rc == 0
+    info = read_state(out)["init_clone"]
+    assert info["teacher"] == "stop pose" and info["samples"] == 400
+    assert info["action_mse"] < 0.01  # one constant action: learnt almost exactly

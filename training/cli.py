@@ -54,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--init-gait", type=Path, default=None,
                    help="sprint, new run: start from this scripted gait (best.json of training.gait_search) "
                         "cloned into the policy (training.clone)")
+    p.add_argument("--init-stop", choices=("hold", "slowdown"), default=None,
+                   help="stop, new run: start from a scripted stop cloned into the policy: hold the target pose, "
+                        "or slowdown = the sprint policy blended into the pose over 1 s (training.clone)")
     p.add_argument("--clone-config", default=None, help="JSON overrides of training.clone.CloneConfig")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     return p
@@ -119,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     from training.config import to_dict
     from training.envs import make_vec_env, run_info
     from training.ppo import build_ppo, load_learner, wrap_normalize
+    from agent.robot import nao
 
     state = read_state(args.resume) if args.resume is not None else None
     if state is not None and state["task"] != args.task:
@@ -143,12 +147,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.init_gait is not None and (state is not None or args.task != "sprint"):
         log.error("--init-gait starts a new sprint run (not with --resume or for %s)", args.task)
         return 2
+    if args.init_stop and (state is not None or args.task != "stop"):
+        log.error("--init-stop starts a new stop run (not with --resume or for %s)", args.task)
+        return 2
     gait_params = clone_cfg = None
-    if args.init_gait is not None:
+    if args.init_gait is not None or args.init_stop:
         from training.clone import CloneConfig, load_gait_params
 
         try:
-            gait_params = load_gait_params(args.init_gait)
+            gait_params = load_gait_params(args.init_gait) if args.init_gait is not None else None
             clone_cfg = replace(CloneConfig(), **json.loads(args.clone_config or "{}"))
         except (ValueError, TypeError) as e:
             log.error("%s", e)
@@ -171,18 +178,31 @@ def main(argv: list[str] | None = None) -> int:
     else:
         model = build_ppo(wrap_normalize(venv, ppo_cfg), ppo_cfg, args.seed, tb_dir)
     init: dict[str, Any] = {}
-    if gait_params is not None:
+    if clone_cfg is not None:
         import time
 
-        from training.clone import clone_gait
+        from training.clone import clone_teacher, gait_teacher, pose_teacher, slowdown_teacher
 
+        if gait_params is not None:
+            teacher, name = gait_teacher(gait_params, robot_type, ppo_cfg.n_envs), f"gait {args.init_gait}"
+        else:
+            from agent.action import joint_tables
+            from training.envs import stop_pose_deg
+
+            body = stop_pose_deg(robot_type)[joint_tables(nao(robot_type)).body_index]
+            if args.init_stop == "hold":
+                teacher, name = pose_teacher(body, robot_type, ppo_cfg.n_envs), "stop pose"
+            else:
+                from training.envs import OnnxBatchPolicy
+
+                teacher, name = slowdown_teacher(OnnxBatchPolicy(task_cfg.sprint_model), body, robot_type), "sprint slowing into the stop pose"
         t0 = time.time()
-        stats = clone_gait(model, gait_params, robot_type, clone_cfg, seed=args.seed)
+        stats = clone_teacher(model, teacher, clone_cfg, seed=args.seed)
         wall_offset += time.time() - t0
-        init = {"init_gait": {"file": str(args.init_gait), "clone": to_dict(clone_cfg), **stats, "wall_s": round(time.time() - t0, 1)}}
-        log.info("cloned the gait of %s: %s", args.init_gait, init["init_gait"])
-    elif state is not None and "init_gait" in state:
-        init = {"init_gait": state["init_gait"]}
+        init = {"init_clone": {"teacher": name, "clone": to_dict(clone_cfg), **stats, "wall_s": round(time.time() - t0, 1)}}
+        log.info("cloned the %s: %s", name, init["init_clone"])
+    elif state is not None:
+        init = {k: state[k] for k in ("init_clone", "init_gait") if k in state}  # "init_gait": runs before the stop teacher
     base_state = {
         "task": args.task,
         "robot_type": robot_type,
@@ -208,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     def save(m: Any, steps: int, wall_time_s: float) -> None:
         write_checkpoint(m, out, dict(base_state, steps=int(steps), wall_time_s=round(wall_time_s, 1)))
 
-    if gait_params is not None:
+    if clone_cfg is not None:
         save(model, model.num_timesteps, wall_offset)  # the cloned policy itself, before any PPO update
 
     cb = TrainingCallback(out / "progress.csv", save, ppo_cfg.total_steps, args.checkpoint_minutes * 60.0, wall_offset, progress_bar=not args.no_progress)

@@ -1,8 +1,11 @@
-"""Behaviour cloning: start a PPO learner from the scripted gait (``training.gait``).
+"""Behaviour cloning: start a PPO learner from a scripted teacher.
 
-``clone_gait`` runs the gait in the learner's own (normalising) vector env with Gaussian
-noise on the executed action (DART: the labels stay the clean gait action, so the
-policy also learns to come back from perturbed states), then fits
+Teachers map each env's step count since its episode began and its raw observation to an
+action (N, B): ``gait_teacher`` (the sprint's ``training.gait``), and for the stop
+``pose_teacher`` (hold the target pose) or ``slowdown_teacher`` (the sprint policy's action
+blended into the target pose's over ``ramp_s``). ``clone_teacher`` runs the teacher in the learner's own (normalising)
+vector env with Gaussian noise on the executed action (DART: the labels stay the clean
+teacher action, so the policy also learns to come back from perturbed states), then fits
 
 * the actor's mean to the gait action (MSE on the normalised observation; the policy only
   sees the paper's 80 values -- the gait's phase has to be read from the state),
@@ -10,7 +13,7 @@ policy also learns to come back from perturbed states), then fits
 
 and sets the action std to ``action_std``. The running observation statistics of the
 ``VecNormalize`` come from the collection. PPO then continues from this learner
-(``agent-train sprint --init-gait runs/gait_type0/best.json``).
+(``agent-train sprint --init-gait runs/gait_type0/best.json``, ``agent-train stop --init-stop slowdown``).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -54,19 +57,53 @@ def load_gait_params(path: Path) -> np.ndarray:
         raise ValueError(f"{path}: not a gait file of training.gait_search ({e})") from e
 
 
-def collect(venv: Any, params: np.ndarray, robot_type: int, cfg: CloneConfig, seed: int = 0) -> dict[str, np.ndarray]:
-    """Gait rollouts in ``venv`` (a ``VecNormalize`` in training mode: its statistics update).
+#: (N,) env steps since the episode began, (N, D) raw observations -> (N, B) actions
+Teacher = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
-    Returns raw observations, labels (clean gait actions), rewards and dones, each (T, N, ...)."""
+
+def gait_teacher(params: np.ndarray, robot_type: int, n: int) -> Teacher:
+    """The periodic gait ``params`` for ``n`` envs, timed from each episode's start."""
+    gait = PeriodicGait(np.repeat(np.asarray(params, float)[None], n, axis=0), nao(robot_type))
+    return lambda t_steps, obs: gait.actions(t_steps * STEP_S)
+
+
+def pose_teacher(body_pose_deg: np.ndarray, robot_type: int, n: int) -> Teacher:
+    """Always the action whose targets are ``body_pose_deg`` (B,) (body-joint order)."""
+    x = _pose_action(body_pose_deg, robot_type)
+    return lambda t_steps, obs: np.repeat(x, len(t_steps), axis=0)
+
+
+def slowdown_teacher(sprint_policy: Callable[[np.ndarray], np.ndarray], body_pose_deg: np.ndarray, robot_type: int,
+                     ramp_s: float = 1.0) -> Teacher:
+    """``(1 - w) * sprint_policy(obs) + w * pose action`` with w = t / ``ramp_s`` (clipped to 1):
+    keep running, with the gait fading into the target pose."""
+    x = _pose_action(body_pose_deg, robot_type)
+
+    def teach(t_steps: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        w = np.clip(np.asarray(t_steps) * STEP_S / max(ramp_s, 1e-9), 0.0, 1.0)[:, None]
+        return (1.0 - w) * np.asarray(sprint_policy(obs), float) + w * x
+
+    return teach
+
+
+def _pose_action(body_pose_deg: np.ndarray, robot_type: int) -> np.ndarray:
+    from agent.action import action_from_targets
+
+    return np.clip(action_from_targets(np.asarray(body_pose_deg, float)[None], nao(robot_type)), -1.0, 1.0)
+
+
+def collect(venv: Any, teacher: Teacher, cfg: CloneConfig, seed: int = 0) -> dict[str, np.ndarray]:
+    """Teacher rollouts in ``venv`` (a ``VecNormalize`` in training mode: its statistics update).
+
+    Returns raw observations, labels (clean teacher actions), rewards and dones, each (T, N, ...)."""
     n = venv.num_envs
-    gait = PeriodicGait(np.repeat(params[None], n, axis=0), nao(robot_type))
     rng = np.random.default_rng(seed)
     venv.reset()
     obs_raw = venv.get_original_obs()
     t_steps = np.zeros(n, np.int64)
     out: dict[str, list] = {"obs": [], "act": [], "rew": [], "done": []}
     for _ in range(max(1, cfg.collect_steps // n)):
-        label = gait.actions(t_steps * STEP_S)
+        label = teacher(t_steps, obs_raw)
         x = np.clip(label + rng.normal(0.0, cfg.noise_std, label.shape), -1.0, 1.0).astype(np.float32)
         _, _, dones, _ = venv.step(x)
         out["obs"].append(obs_raw.copy())
@@ -119,10 +156,10 @@ def fit_policy(model: Any, obs_norm: np.ndarray, act: np.ndarray, ret: np.ndarra
     return {"action_mse": tot_a / n, "value_mse": tot_v / n, "samples": n}
 
 
-def clone_gait(model: Any, params: np.ndarray, robot_type: int, cfg: CloneConfig = CloneConfig(), seed: int = 0) -> dict[str, float]:
-    """Collect gait rollouts in the learner's env and fit the learner to them (see the module docstring)."""
+def clone_teacher(model: Any, teacher: Teacher, cfg: CloneConfig = CloneConfig(), seed: int = 0) -> dict[str, float]:
+    """Collect teacher rollouts in the learner's env and fit the learner to them (see the module docstring)."""
     venv = model.get_env()
-    data = collect(venv, params, robot_type, cfg, seed)
+    data = collect(venv, teacher, cfg, seed)
     t, n = data["rew"].shape
     obs_norm = venv.normalize_obs(data["obs"].reshape(t * n, -1))
     ret = discounted_returns(data["rew"], data["done"].astype(float), cfg.gamma).reshape(-1)

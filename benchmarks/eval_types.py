@@ -1,0 +1,79 @@
+"""Sprint and stop of every robot type's shipped models, in one table.
+
+    .venv/bin/python benchmarks/eval_types.py [--types 0 1 2 3 4] [--episodes 100] [--stop-per-extent 10]
+
+For each type with ``models/sprint_type<T>.onnx``: ``agent-eval sprint`` (``--episodes``
+28 m runs + as many magmaChallenge runs) and, with ``models/stop_type<T>.onnx``, the stop
+sweep (``--stop-per-extent`` episodes per extent of 0.42-1.80 s). Writes
+``benchmarks/eval_types.json`` and ``benchmarks/eval_types.md``; the training steps and
+wall time come from each model's metadata.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+from agent.paths import models_dir
+from agent.policy.metadata import PolicyMetadata
+from evaluation.evaluate import evaluate_sprint, evaluate_stop, parse_extents
+
+HERE = Path(__file__).resolve().parent
+
+
+def _training_info(path: Path) -> dict:
+    import onnx
+
+    props = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    return PolicyMetadata.from_props(props, str(path)).training
+
+
+def _row(t: int, sprint: dict, stop: dict | None, meta: dict) -> dict:
+    return {
+        "robot_type": t,
+        "ppo_steps": meta.get("steps"),
+        "train_wall_h": round(meta.get("wall_time_s", 0.0) / 3600, 2) if meta.get("wall_time_s") is not None else None,
+        "sprint_falls": sprint["falls"], "sprint_episodes": sprint["episodes"],
+        "magma_speed_mps": sprint["magma_speed_mps"], "magma_falls": sprint["magma_falls"],
+        "mean_distance_x_m": sprint["mean_distance_x_m"],
+        "stop_falls": stop["falls"] if stop else None, "stop_episodes": stop["episodes"] if stop else None,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--types", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--stop-per-extent", type=int, default=10)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", type=Path, default=HERE / "eval_types.json")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    rows = []
+    for t in args.types:
+        sprint_m, stop_m = models_dir() / f"sprint_type{t}.onnx", models_dir() / f"stop_type{t}.onnx"
+        if not sprint_m.is_file():
+            continue
+        sprint = evaluate_sprint(str(sprint_m), args.episodes, args.workers, progress=False)
+        stop = None
+        if stop_m.is_file():
+            stop = evaluate_stop(str(sprint_m), str(stop_m), parse_extents("0.42:1.80:0.06"), args.stop_per_extent,
+                                 args.workers, progress=False)
+        rows.append(_row(t, sprint, stop, _training_info(sprint_m)))
+        print(json.dumps(rows[-1]), flush=True)
+    args.out.write_text(json.dumps(rows, indent=1))
+    md = ["| type | PPO steps | sprint falls | magma speed (m/s) | magma falls | mean 28 m-run distance (m) | stop falls |",
+          "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        stop = f"{r['stop_falls']} / {r['stop_episodes']}" if r["stop_falls"] is not None else "–"
+        md.append(f"| {r['robot_type']} | {r['ppo_steps']} | {r['sprint_falls']} / {r['sprint_episodes']} | "
+                  f"{r['magma_speed_mps']:.2f} | {r['magma_falls']} / {r['sprint_episodes']} | {r['mean_distance_x_m']:.1f} | {stop} |")
+    args.out.with_suffix(".md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
