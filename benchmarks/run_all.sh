@@ -10,7 +10,9 @@ $PY benchmarks/bench_heading.py                                    # world-model
 $PY benchmarks/bench_parser.py > benchmarks/parser_results.txt     # parse/encode speed
 $PY benchmarks/bench_cycle.py > benchmarks/cycle_results.json      # control cycle, other core busy
 $PY benchmarks/bench_sim_repeat.py --runs 3 --robots 64 --seconds 10 --out benchmarks/sim_bench.json > /dev/null
-$PY benchmarks/bench_env.py --envs 32 --workers 2 --seconds 20 --json benchmarks/env_bench.json
+$PY benchmarks/bench_env.py --envs 32 128 --workers 2 --seconds 15 --json benchmarks/env_bench.json          # fresh policy
+$PY benchmarks/bench_env.py --envs 32 128 --workers 2 --seconds 15 --no-update --checkpoint runs/sprint_type0_gait \
+    --json benchmarks/env_bench_running.json                                                                  # a policy that runs
 $BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --workers 2 \
     --plots docs/img/eval --out benchmarks/eval_sprint_type0.json --no-progress > /dev/null
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
@@ -18,10 +20,9 @@ $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models
     --no-progress > /dev/null
 $PY benchmarks/bench_randomization.py --model models/sprint_type0.onnx --episodes 100 \
     --out benchmarks/randomization_type0.json > /dev/null                 # cost of each randomisation
-$BIN/agent-export runs/sprint_type0_v2 /tmp/sprint_type0_v2.onnx                # the unshipped v2 run
-$BIN/agent-eval sprint --model /tmp/sprint_type0_v2.onnx --episodes 1000 --workers 2 \
-    --out benchmarks/eval_sprint_type0_v2.json --no-progress > /dev/null
+$PY benchmarks/eval_types.py --episodes 100 --stop-per-extent 10 > /dev/null          # every type's models
 $PY -m training.plots runs/sprint_type0 docs/img/sprint_type0_curve.png
 $PY -m training.plots runs/sprint_type0_v2 docs/img/sprint_type0_v2_curve.png
-[ -d runs/stop_type0 ] && $PY -m training.plots runs/stop_type0 docs/img/stop_type0_curve.png
+$PY -m training.plots runs/sprint_type0_gait docs/img/sprint_type0_gait_curve.png
+$PY -m training.plots runs/stop_type0_pose docs/img/stop_type0_pose_curve.png
 echo done
