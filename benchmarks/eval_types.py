@@ -17,17 +17,10 @@ import logging
 from pathlib import Path
 
 from agent.paths import models_dir
-from agent.policy.metadata import PolicyMetadata
 from evaluation.evaluate import evaluate_sprint, evaluate_stop, parse_extents
+from evaluation.policy import load_batch_policy
 
 HERE = Path(__file__).resolve().parent
-
-
-def _training_info(path: Path) -> dict:
-    import onnx
-
-    props = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
-    return PolicyMetadata.from_props(props, str(path)).training
 
 
 def _row(t: int, sprint: dict, stop: dict | None, meta: dict) -> dict:
@@ -61,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         if stop_m.is_file():
             stop = evaluate_stop(str(sprint_m), str(stop_m), parse_extents("0.42:1.80:0.06"), args.stop_per_extent,
                                  args.workers, progress=False)
-        rows.append(_row(t, sprint, stop, _training_info(sprint_m)))
+        rows.append(_row(t, sprint, stop, load_batch_policy(sprint_m, "sprint").metadata.training))
         print(json.dumps(rows[-1]), flush=True)
     args.out.write_text(json.dumps(rows, indent=1))
     md = ["| type | PPO steps | sprint falls | magma speed (m/s) | magma falls | mean 28 m-run distance (m) | stop falls |",

@@ -436,12 +436,12 @@ def run_external_stop_episode(conn: Any, trainer: Any, robot: Any, init: Any, mo
     """One stop episode: sprint from (-14, 0) for ``extent_s``, then stop until the success test, a fall or the
     time limit (``cfg``: ``training.config.StopConfig``)."""
     from training.config import StopConfig
-    from training.envs import stop_pose_deg, stop_pose_stable
+    from training.envs import stop_pose_stable, stop_target_body_deg
 
     cfg = cfg or StopConfig()
     driver = _stop_loop(robot, init, models_dir, extent_s)
     body = np.array([robot.joint_names.index(j) for j in robot.body_joint_names])
-    pose_deg = stop_pose_deg(robot.robot_type)[body]
+    pose_deg = stop_target_body_deg(robot.robot_type)
     needed = int(round(cfg.stable_for_s / VISION_PERIOD_S))
     state = {"stable": 0, "success": False}
 

@@ -120,7 +120,7 @@ def test_agent_train_init_gait_clones_the_gait_into_the_policy(tmp_path) -> None
     venv.close()
 
 
-def test_agent_train_init_gait_refuses_resume(tmp_path, caplog) -> None:
+def test_agent_train_init_gait_refuses_other_tasks(tmp_path) -> None:
     from training.cli import main
 
     rc = main(["stop", "--out", str(tmp_path / "r"), "--init-gait", str(tmp_path / "x.json"), "--sprint-model", "m.onnx"])

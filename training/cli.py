@@ -122,7 +122,6 @@ def main(argv: list[str] | None = None) -> int:
     from training.config import to_dict
     from training.envs import make_vec_env, run_info
     from training.ppo import build_ppo, load_learner, wrap_normalize
-    from agent.robot import nao
 
     state = read_state(args.resume) if args.resume is not None else None
     if state is not None and state["task"] != args.task:
@@ -186,10 +185,9 @@ def main(argv: list[str] | None = None) -> int:
         if gait_params is not None:
             teacher, name = gait_teacher(gait_params, robot_type, ppo_cfg.n_envs), f"gait {args.init_gait}"
         else:
-            from agent.action import joint_tables
-            from training.envs import stop_pose_deg
+            from training.envs import stop_target_body_deg
 
-            body = stop_pose_deg(robot_type)[joint_tables(nao(robot_type)).body_index]
+            body = stop_target_body_deg(robot_type)
             if args.init_stop == "hold":
                 teacher, name = pose_teacher(body, robot_type, ppo_cfg.n_envs), "stop pose"
             else:

@@ -151,6 +151,12 @@ def stop_pose_deg(robot_type: int) -> np.ndarray:
     return _pose(robot_type, STOP_POSE)
 
 
+def stop_target_body_deg(robot_type: int) -> np.ndarray:
+    """(B,) the stop pose of the body joints (``RobotSpec.body_joint_names`` order), deg."""
+    robot = nao(robot_type)
+    return stop_pose_deg(robot_type)[[robot.joint_names.index(j) for j in robot.body_joint_names]]
+
+
 def stop_pose_stable(body_joint_deg: np.ndarray, target_deg: np.ndarray, angvel_dps: np.ndarray, cfg: StopConfig) -> np.ndarray:
     """The stop task's *stable* test (per leading row): every body joint within
     ``cfg.stable_joint_err_deg`` of ``target_deg`` and every torso angular-velocity component
@@ -454,7 +460,7 @@ class StopEnv(_BatchedTaskEnv):
         self.cfg = cfg
         m = self.sim.n
         self.start_pose_deg = _pose(robot_type, SPRINT_START_POSE)
-        self.target_deg = stop_pose_deg(robot_type)[self.sim.body_idx]
+        self.target_deg = stop_target_body_deg(robot_type)
         self.max_steps = int(round(cfg.time_limit_s / STEP_S))
         self.takeover_steps = cfg.takeover_after_s / STEP_S
         self.ramp_steps = max(cfg.takeover_ramp_s / STEP_S, 1e-9)
