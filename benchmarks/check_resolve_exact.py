@@ -4,8 +4,8 @@ The library re-solves a substep after switching saturated motors off (``eq_activ
 replacing them by a constant torque (``qfrc_applied``) with only the pipeline stages that
 depend on those two inputs (constraint rows, islands, references, smooth acceleration,
 constraint solver) instead of a full ``mj_forward``. This script runs the same seeded
-scenarios with the library World and with a subclass that keeps the previous
-implementation (full ``mj_forward`` per re-solve) and requires bitwise-identical state
+scenarios with the library World and with a subclass whose re-solve is a full
+``mj_forward`` from the same warm start and requires bitwise-identical state
 (qpos, qvel, qacc, warm start, efc forces, unrounded sensor state) after every cycle and
 identical perceptions.
 
@@ -27,84 +27,16 @@ from simulator.world import World
 
 
 class OldWorld(World):
-    """World with the previous ``_motor_substep``: a full ``mj_forward`` per re-solve."""
+    """World whose saturation re-solve is a full ``mj_forward`` (from the same warm start)."""
 
     resolves = 0
 
-    def _motor_substep(self, cmd: np.ndarray, h: float, budget: np.ndarray) -> None:
-        m, d = self.model, self.data
-        ref = d.qpos[self._jq_flat] + cmd * h
-        if self._motor_comp is not None:
-            ref += self._motor_comp
-        m.eq_data[self._eq_flat, 0] = ref
-        limit = np.maximum(budget, 0.0) * (1.0 / h)  # N*m allowed in this substep
-        active = limit > 0.0
-        all_active = bool(active.all())
-        if all_active:
-            if not self._eq_all_on:
-                d.eq_active[self._eq_flat] = 1
-                self._eq_all_on = True
-        else:
-            d.eq_active[self._eq_flat] = active
-            self._eq_all_on = False
-        if self._sat_applied:
-            d.qfrc_applied[self._jv_flat] = 0.0
-            self._sat_applied = False
-        mujoco.mj_forward(m, d)
-        neq = self._eq_flat.size
-        if all_active and d.nefc >= neq and d.efc_type[neq - 1] == self._efc_equality:
-            # fast path: the motor rows are the first efc rows, in equality-id order
-            f = d.efc_force[:neq]
-            over = np.abs(f) > limit[self._eq_row_flat]
-            if not over.any():
-                budget[self._eq_row_flat] -= np.abs(f) * h
-                if self._motor_comp is not None:
-                    # the soft row reaches aref - R*f: shift the next reference by R*f/k
-                    self._motor_comp[self._eq_row_flat] = d.efc_R[:neq] * f * self._motor_k_inv
-                self._integrate(m, d)
-                return
-        if self._motor_comp is not None:
-            self._motor_comp[:] = 0.0
-        sat_torque = np.zeros_like(cmd)
-        eq = self._efc_equality
-        for it in range(6):
-            if it:
-                OldWorld.resolves += 1
-                mujoco.mj_forward(m, d)
-            nefc = d.nefc
-            rows = np.nonzero(d.efc_type[:nefc] == eq)[0]
-            flat = self._eq_to_flat[d.efc_id[rows]]
-            f = d.efc_force[rows]
-            ok = flat >= 0
-            flat, f = flat[ok], f[ok]
-            over = np.abs(f) > limit[flat]
-            sat = np.nonzero(sat_torque != 0.0)[0]
-            back = np.zeros(0, np.int64)
-            if sat.size:
-                jv = self._jv_flat[sat]
-                v_end = d.qvel[jv] + h * d.qacc[jv]
-                back = sat[(v_end - cmd[sat]) * np.sign(sat_torque[sat]) > 0.0]
-            if not over.any() and back.size == 0:
-                break
-            if it == 5:
-                break
-            if back.size:
-                sat_torque[back] = 0.0
-                active[back] = True
-                d.eq_active[self._eq_flat[back]] = 1
-                d.qfrc_applied[self._jv_flat[back]] = 0.0
-            hit = flat[over]
-            sat_torque[hit] = np.sign(f[over]) * limit[hit]
-            active[hit] = False
-            d.eq_active[self._eq_flat[hit]] = 0
-            d.qfrc_applied[self._jv_flat[hit]] = sat_torque[hit]
-            self._eq_all_on = False
-            self._sat_applied = True
-        used = np.zeros_like(cmd)
-        used[flat] = np.abs(f)
-        used[~active] = np.abs(sat_torque[~active])
-        budget -= used * h
-        self._integrate(m, d)
+    def _resolve(self, applied: np.ndarray) -> None:
+        OldWorld.resolves += 1
+        d = self.data
+        d.qacc_warmstart[:] = d.qacc
+        mujoco.mj_forward(self.model, d)
+        applied[:] = d.qfrc_applied
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:

@@ -632,9 +632,15 @@ class World:
         (factorised M), collisions, transmission, passive, bias and actuator forces are
         unchanged; only what depends on the set of equality rows or on ``qfrc_applied`` is
         redone, in ``mj_forward``'s order: constraint rows and islands, their references
-        (``efc_vel``, ``efc_aref``), ``qfrc_smooth``/``qacc_smooth``, the solver (same
-        ``qacc_warmstart``) and the acceleration sensors. Bitwise identical to a full
-        ``mj_forward`` (``benchmarks/check_resolve_exact.py``).
+        (``efc_vel``, ``efc_aref``), ``qfrc_smooth``/``qacc_smooth``, the solver and the
+        acceleration sensors. Bitwise identical to a full ``mj_forward`` from the same warm
+        start (``benchmarks/check_resolve_exact.py``).
+
+        The solver is warm-started from the solution it is correcting (``qacc`` of the last
+        solve), not from the substep's warm start: only the islands of robots whose motors
+        changed move, so the others converge at once (sprinting robots: Newton iterations
+        per re-solve 39 -> 5.6 for 32 robots, -14 % CPU per env step). The result equals the
+        cold re-solve to the solver tolerance (replay metrics change in the 6th digit).
 
         ``qfrc_smooth`` changes only at the dofs whose ``qfrc_applied`` changed (motor
         dofs); MuJoCo adds ``xfrc_applied`` body by body into the dofs of each body's chain,
@@ -642,6 +648,7 @@ class World:
         bodies of its subtree; the other dofs keep their value.
         """
         m, d = self.model, self.data
+        d.qacc_warmstart[:] = d.qacc
         mujoco.mj_makeConstraint(m, d)
         mujoco.mj_island(m, d)
         mujoco.mj_projectConstraint(m, d)
