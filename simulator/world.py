@@ -226,7 +226,7 @@ class World:
         self._motor_subtree = np.ascontiguousarray(anc[:, m.dof_bodyid[self._jv_flat]].T)
         self._dof_motor = np.full(m.nv, -1, np.int64)
         self._dof_motor[self._jv_flat] = np.arange(self._jv_flat.size)
-        self._body_ids: dict[int, tuple[tuple[str, ...], np.ndarray]] = {}  # body_poses: robot -> (names, ids)
+        self._body_ids: dict[int, tuple[tuple[str, ...], np.ndarray]] = {}  # _robot_body_ids: robot -> (names, ids)
         self._integrate = (
             mujoco.mj_Euler if int(m.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_EULER) else mujoco.mj_implicit
         )
@@ -350,6 +350,27 @@ class World:
     def ball_qvel_range(self) -> tuple[int, int]:
         """``data.qvel`` (dof) slice bounds of the ball's free joint (6)."""
         return self._ball_v, self._ball_v + 6
+
+    def clear_solver_state(self, i: int) -> None:
+        """Forget robot ``i``'s solver warm start, accelerations and applied forces.
+
+        Zeroes ``data.qacc_warmstart``, ``qacc`` and ``qfrc_applied`` of its dofs and
+        ``xfrc_applied`` of its bodies (a diverged robot's NaNs would otherwise survive a
+        placement and poison the next solve)."""
+        a, b = self._v_range[i]
+        d = self.data
+        d.qacc_warmstart[a:b] = 0.0
+        d.qacc[a:b] = 0.0
+        d.qfrc_applied[a:b] = 0.0
+        d.xfrc_applied[self._robot_body_ids(i)[1]] = 0.0
+
+    def clear_ball_solver_state(self) -> None:
+        """Forget the ball's solver warm start and accelerations (``data.qacc_warmstart`` and
+        ``qacc`` of its 6 dofs), as in a freshly built World. Its applied forces are left:
+        ``step()`` rewrites the ball's drag and ``place_ball`` zeroes the next one."""
+        a, b = self.ball_qvel_range()
+        self.data.qacc_warmstart[a:b] = 0.0
+        self.data.qacc[a:b] = 0.0
 
     def shift_robot_x(self, i: int, dx_m: float) -> None:
         """Move robot ``i`` by ``dx_m`` along x (orientation and joints kept), velocities zeroed.
@@ -819,13 +840,17 @@ class World:
     def body_poses(self, i: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
         """Robot ``i``'s bodies in its spec order: names, (B, 3) centres and (B, 3, 3) world-from-body."""
         self._kin()
+        names, ids = self._robot_body_ids(i)
+        return names, self.data.xpos[ids].copy(), self.data.xmat[ids].reshape(-1, 3, 3).copy()
+
+    def _robot_body_ids(self, i: int) -> tuple[tuple[str, ...], np.ndarray]:
+        """Robot ``i``'s body names in its spec order and their body ids (looked up once)."""
         cached = self._body_ids.get(i)
         if cached is None:
             names = tuple(b.name for b in self.specs[i].bodies)
             ids = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"r{i}/{n}") for n in names])
             cached = self._body_ids[i] = (names, ids)
-        names, ids = cached
-        return names, self.data.xpos[ids].copy(), self.data.xmat[ids].reshape(-1, 3, 3).copy()
+        return cached
 
     def com_pos_m(self) -> np.ndarray:
         """(N, 3) whole-robot centre of mass, world."""

@@ -319,3 +319,23 @@ def test_physics_does_not_depend_on_who_reads_body_poses():
                 w.com_pos_m()
         out.append(w.data.qpos.copy())
     np.testing.assert_array_equal(out[0], out[1])
+
+
+def test_clear_solver_state_touches_only_that_robot():
+    """``clear_solver_state(i)`` zeroes robot i's warm start, qacc, qfrc_applied (its dofs) and
+    xfrc_applied (its bodies); ``clear_ball_solver_state`` the ball's warm start and qacc."""
+    w = World([0, 0], independent=True, seed=0)
+    d = w.data
+    for name in ("qacc_warmstart", "qacc", "qfrc_applied", "xfrc_applied"):
+        getattr(d, name)[:] = np.nan
+    w.clear_solver_state(1)
+    a, b = w.qvel_range(1)
+    _, bodies = w._robot_body_ids(1)
+    for name in ("qacc_warmstart", "qacc", "qfrc_applied"):
+        arr = getattr(d, name)
+        assert (arr[a:b] == 0.0).all() and np.isnan(np.delete(arr, np.arange(a, b))).all()
+    assert (d.xfrc_applied[bodies] == 0.0).all() and np.isnan(np.delete(d.xfrc_applied, bodies, axis=0)).all()
+    a, b = w.ball_qvel_range()
+    w.clear_ball_solver_state()
+    assert (d.qacc_warmstart[a:b] == 0.0).all() and (d.qacc[a:b] == 0.0).all()
+    assert np.isnan(d.qfrc_applied[a:b]).all()  # applied forces of the ball are left alone

@@ -137,12 +137,6 @@ class SimBatch:
         bodies = [[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"r{i}/{b.name}") for b in self.robot.bodies] for i in range(self.n)]
         geoms = [[g for g in range(m.ngeom) if m.geom_bodyid[g] in set(row)] for row in bodies]
         self._bodies, self._geoms = bodies, geoms
-        dofs = []
-        for i in range(self.n):
-            root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"r{i}/root")
-            a = int(m.jnt_dofadr[root])
-            dofs.append(np.arange(a, a + 6 + len(self.robot.joints)))
-        self._dofs = dofs
         return {
             "body_mass": m.body_mass.copy(),
             "body_inertia": m.body_inertia.copy(),
@@ -221,7 +215,7 @@ class SimBatch:
             if key not in self._standing_z:
                 self._standing_z[key] = standing_torso_z_m(self.robot, pose[i]) + PLACE_CLEARANCE_M
             # the server's training placement runs the same function (observation parity)
-            place_standing(self.world, i, x, y, f, pose[i], self._standing_z[key], self._dofs[i], np.array(self._bodies[i]))
+            place_standing(self.world, i, x, y, f, pose[i], self._standing_z[key])
         # the robot holds the pose until the policy acts: replies = P-control to the pose
         body_pose = pose[:, self.body_idx]
         self.hold.targets_deg[mask] = body_pose[mask]
