@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -313,12 +314,7 @@ class MonitorStream:
         return "".join(out)
 
 
-_VISUAL_DIFF_CACHE: dict[tuple[str, int, bool], str] = {}
-
-
+@lru_cache(maxsize=None)
 def _visual_diff(name: str, robot_type: int, first: bool) -> str:
-    key = (name, robot_type, first)
-    text = _VISUAL_DIFF_CACHE.get(key)
-    if text is None:
-        text = _VISUAL_DIFF_CACHE[key] = _diff_of(part_visual(name, robot_type, None, None), first)
-    return text
+    """Diff form of body part ``name``'s visuals (a pure function of its arguments: cached)."""
+    return _diff_of(part_visual(name, robot_type, None, None), first)
