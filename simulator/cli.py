@@ -7,8 +7,8 @@ Subcommands::
     agent-sim replay TRACE.jsonl [--json]
     agent-sim bench [--robots N] [--seconds S] [--json]
 
-``main`` returns an exit status; only the console entry point turns it into
-``sys.exit``.
+``main`` returns an exit status; the console script (``[project.scripts]``) and
+``python -m simulator.cli`` turn it into the process's.
 """
 
 from __future__ import annotations
@@ -154,9 +154,5 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 1
 
 
-def console_main() -> None:  # pragma: no cover - process entry
-    sys.exit(main())
-
-
 if __name__ == "__main__":  # pragma: no cover
-    console_main()
+    raise SystemExit(main())
