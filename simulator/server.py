@@ -28,11 +28,15 @@ import socket
 import threading
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from agent.constants import CYCLE_S
 from agent.protocol import encode_frame
 from agent.protocol.framing import MAX_CLIENT_FRAME_BYTES
 from simulator.session import AgentSession, Connection, MonitorSession, SessionClosed
+
+if TYPE_CHECKING:
+    from simulator.game import Game
 
 log = logging.getLogger(__name__)
 
@@ -122,7 +126,8 @@ class SimServer:
         return int(self._monitor_listener.getsockname()[1])
 
     @property
-    def game(self):  # -> simulator.game.Game
+    def game(self) -> Game | None:
+        """The game (rules, World, messages); None until ``bind()``."""
         return self._game
 
     # --- control --------------------------------------------------------------

@@ -1014,6 +1014,8 @@ class ParallelWorld:
         return val
 
     def cycle(self, cmds: np.ndarray | None = None, n_steps: int = 1) -> PerceptionBatch:
+        """Set (N, J) joint speeds, rad/s (None: keep them), step ``n_steps`` cycles in every
+        worker at once, and return the concatenated perception."""
         offs = np.cumsum([0] + self._sizes)
         if cmds is not None:
             cmds = np.asarray(cmds, dtype=np.float64)
@@ -1028,12 +1030,14 @@ class ParallelWorld:
             return PerceptionBatch(**{nm: vs[0][nm].copy() for nm in self._fields})
         return PerceptionBatch(**{nm: np.concatenate([v[nm] for v in vs], axis=0) for nm in self._fields})
 
-    def call(self, method: str, *args) -> list:
+    def call(self, method: str, *args: Any) -> list[Any]:
+        """``World.method(*args)`` in every worker; the list of their results (worker order)."""
         for c in self._conns:
             c.send((method, args))
         return [self._recv(c) for c in self._conns]
 
-    def gather(self, method: str, *args) -> np.ndarray:
+    def gather(self, method: str, *args: Any) -> np.ndarray:
+        """``call`` with array results concatenated along the robot axis."""
         return np.concatenate(self.call(method, *args), axis=0)
 
     def _route(self, method: str, i: int, *args):
@@ -1041,16 +1045,20 @@ class ParallelWorld:
         self._conns[k].send((method, (local, *args)))
         return self._recv(self._conns[k])
 
-    def place(self, i: int, *args, **kw) -> None:
+    def place(self, i: int, *args: Any, **kw: Any) -> None:
+        """``World.place`` of robot ``i`` in its worker (keyword values are passed on in order)."""
         self._route("place", i, *args, *kw.values())
 
-    def place_facing(self, i: int, *args, **kw) -> None:
+    def place_facing(self, i: int, *args: Any, **kw: Any) -> None:
+        """``World.place_facing`` of robot ``i`` in its worker (keyword values are passed on in order)."""
         self._route("place_facing", i, *args, *kw.values())
 
-    def set_joint_pose(self, i: int, joint_deg) -> None:
+    def set_joint_pose(self, i: int, joint_deg: np.ndarray | dict[str, float]) -> None:
+        """``World.set_joint_pose`` of robot ``i`` in its worker."""
         self._route("set_joint_pose", i, joint_deg)
 
     def close(self) -> None:
+        """Stop the workers and free the shared memory (idempotent)."""
         for c in self._conns:
             try:
                 c.send(None)

@@ -89,7 +89,7 @@ import functools
 import logging
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import gymnasium as gym
 import numpy as np
@@ -100,6 +100,9 @@ from behaviors.keyframe import SPRINT_START_POSE, pose_vector
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash
 from training.config import RandomizationConfig, SprintConfig, StopConfig
 from training.simloop import CONTROL_PERIOD_CYCLES, SimBatch
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv
 
 log = logging.getLogger(__name__)
 
@@ -597,7 +600,7 @@ def _factory(task: str, robot_type: int, task_cfg: Any, rand: RandomizationConfi
 
 
 def make_vec_env(task: str, robot_type: int, num_envs: int, n_workers: int, seed: int, task_cfg: Any, rand: RandomizationConfig,
-                 zpredictor: str = ""):
+                 zpredictor: str = "") -> VecEnv:
     """SB3 ``VecEnv``: ``n_workers`` processes (0 or 1 = in this process)."""
     from training.vec import BatchedVecEnv, SubprocBatchedVecEnv
 

@@ -24,6 +24,7 @@ import logging
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +33,9 @@ from training.cmaes import CMAES
 from training.config import RandomizationConfig, SprintConfig
 from training.envs import STEP_S, make_vec_env
 from training.gait import PARAM_NAMES, PeriodicGait, initial_params, param_scales
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv
 
 log = logging.getLogger("training.gait_search")
 
@@ -45,7 +49,7 @@ class GaitFitness:
     survive_w: float = 0.1
 
 
-def rollout_gaits(venv, params: np.ndarray, robot_type: int, episode_s: float, action_noise: float = 0.0,
+def rollout_gaits(venv: VecEnv, params: np.ndarray, robot_type: int, episode_s: float, action_noise: float = 0.0,
                   rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
     """Run one episode per row of ``params`` (rows = env slots) and return per-row ``dx``,
     ``dy`` (m), ``fell`` and ``t_s`` (time until the fall or the end). ``action_noise``: std of
