@@ -131,6 +131,7 @@ class TargetHold:
         self.cycle = 0
 
     def due(self, vision: np.ndarray) -> np.ndarray:
+        """(N,) bool: robots whose policy should act now (vision cycle, no targets yet, or held too long)."""
         return np.asarray(vision, bool) | ~self.has_targets | (self.age >= self.hold_cycles)
 
     def set_action(self, x: np.ndarray, mask: np.ndarray | None = None) -> None:

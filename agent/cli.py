@@ -41,6 +41,7 @@ def start_embedded_server(*, sync: bool = True, host: str = "127.0.0.1", seed: i
 
 
 def add_player_options(p: argparse.ArgumentParser) -> None:
+    """Add the options of one player (server, team, robot, behaviour) to ``p``."""
     p.add_argument("--host", default=None, help="server host (default: start the embedded simulator)")
     p.add_argument("--port", type=int, default=3100, help="agent port (default 3100)")
     p.add_argument("--monitor-port", type=int, default=3200, help="monitor/trainer port (default 3200)")

@@ -63,6 +63,8 @@ def message_time_s(text: str) -> float | None:
 
 @dataclass
 class InitResult:
+    """What the server's answer to ``init`` assigned: uniform number and side."""
+
     unum: int
     side: str  # "left" | "right"
     first_message: str  # the message that confirmed the init

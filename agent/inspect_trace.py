@@ -113,6 +113,7 @@ def read_trace(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
 
 
 def teleport_cycles(meta: dict[str, Any]) -> list[int]:
+    """Cycles of the trace metadata's ``teleports`` entries (``"cycle:..., ..."``)."""
     spec = meta.get("teleports") or ""
     return [int(t.split(":")[0]) for t in spec.split(",") if t.strip()]
 

@@ -64,6 +64,7 @@ def observation_layout(robot: RobotSpec) -> tuple[tuple[str, str], ...]:
 
 
 def observation_size(robot: RobotSpec) -> int:
+    """Length of ``robot``'s observation vector."""
     return len(observation_layout(robot))
 
 

@@ -73,6 +73,8 @@ class ForceReading:
 
 @dataclass
 class SeenPlayer:
+    """One ``P`` group of a ``(See ...)``: a robot's team, uniform number and seen parts."""
+
     team: str
     unum: int
     parts: dict[str, Polar]  # body-part name -> polar, in message order

@@ -74,6 +74,8 @@ def check_composition(types: Sequence[int], *, complete: bool | None = None) -> 
 
 @dataclass(frozen=True)
 class PlayerPlan:
+    """One player of a team: uniform number, robot type, behaviour and beam spot (x m, y m, deg)."""
+
     unum: int
     robot_type: int
     behavior: str
@@ -109,6 +111,7 @@ def plan_team(n_players: int, types: Sequence[int] | None = None, *, behavior: s
 
 
 def player_command(plan: PlayerPlan, args: argparse.Namespace) -> list[str]:
+    """The ``agent run`` command line of one player's child process."""
     cmd = [sys.executable, "-m", "agent.cli", "run", "--host", args.host, "--port", str(args.port),
            "--team", args.team, "--unum", str(plan.unum), "--robot-type", str(plan.robot_type),
            "--behavior", plan.behavior, "--formation", *map(str, plan.formation),
@@ -120,6 +123,7 @@ def player_command(plan: PlayerPlan, args: argparse.Namespace) -> list[str]:
 
 
 def add_team_options(p: argparse.ArgumentParser) -> None:
+    """Add the ``agent team`` options to ``p``."""
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=3100)
     p.add_argument("--team", default="Sprinters")
@@ -165,6 +169,7 @@ def run_team(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``agent team``: start the players; returns the exit status."""
     p = argparse.ArgumentParser(prog="agent team")
     add_team_options(p)
     args = p.parse_args(argv)

@@ -104,6 +104,7 @@ class Behavior:
         """Forget any progress; called each time the scheduler switches to this behaviour."""
 
     def step(self, ctx: BehaviorContext) -> MotorCommand:
+        """This cycle's motor command, called once per cycle while the behaviour runs."""
         raise NotImplementedError
 
     def is_ready(self, ctx: BehaviorContext) -> bool:

@@ -35,4 +35,5 @@ class Beam(Behavior):
 
 
 def provide_behaviors() -> list[BehaviorSpec]:
+    """This module's behaviours for ``behaviors.registry``: Beam."""
     return [spec_for_class(Beam)]

@@ -134,4 +134,5 @@ class GetUpBack(_GetUp):
 
 
 def provide_behaviors() -> list[BehaviorSpec]:
+    """This module's behaviours for ``behaviors.registry``: the two get-ups."""
     return [spec_for_class(GetUpFront), spec_for_class(GetUpBack)]

@@ -44,4 +44,5 @@ class HeadHold(Behavior):
 
 
 def provide_behaviors() -> list[BehaviorSpec]:
+    """This module's behaviours for ``behaviors.registry``: HeadHold."""
     return [spec_for_class(HeadHold)]

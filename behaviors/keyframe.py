@@ -41,6 +41,8 @@ STAND_POSE: dict[str, float] = {
 
 @dataclass(frozen=True)
 class Keyframe:
+    """One step of a keyframe motion: joint targets (deg, by name) reached over ``duration_s``."""
+
     pose_deg: dict[str, float]
     duration_s: float
 
@@ -150,4 +152,5 @@ class Stand(KeyframeBehavior):
 
 
 def provide_behaviors() -> list[BehaviorSpec]:
+    """This module's behaviours for ``behaviors.registry``: the sprint start pose and stand."""
     return [spec_for_class(SprintStartPose), spec_for_class(Stand)]

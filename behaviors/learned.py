@@ -119,6 +119,7 @@ class Stop(LearnedBehavior):
         return err <= self.tolerance_deg and float(np.max(np.abs(ctx.gyro_dps))) <= self.still_dps
 
 def provide_behaviors() -> list[BehaviorSpec]:
+    """This module's behaviours for ``behaviors.registry``: the learned sprint and stop."""
     return [
         BehaviorSpec("sprint", Sprint, Sprint.__doc__ or "", __name__, learned=True),
         BehaviorSpec("stop", Stop, Stop.__doc__ or "", __name__, learned=True),

@@ -52,6 +52,7 @@ class BehaviorRegistry:
             self.add(s)
 
     def add(self, spec: BehaviorSpec) -> None:
+        """Register ``spec``; a name already taken keeps its first provider (logged)."""
         if spec.name in self._specs:
             log.warning("behaviour %r from %s ignored: already provided by %s",
                         spec.name, spec.source, self._specs[spec.name].source)
@@ -59,12 +60,14 @@ class BehaviorRegistry:
         self._specs[spec.name] = spec
 
     def names(self) -> list[str]:
+        """Behaviour names, sorted."""
         return sorted(self._specs)
 
     def __contains__(self, name: object) -> bool:
         return name in self._specs
 
     def spec(self, name: str) -> BehaviorSpec:
+        """The spec of behaviour ``name`` (``UnknownBehavior`` if none)."""
         try:
             return self._specs[name]
         except KeyError:

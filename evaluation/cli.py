@@ -22,6 +22,7 @@ log = logging.getLogger("evaluation.cli")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``agent-eval`` argument parser."""
     p = argparse.ArgumentParser(prog="agent-eval", description="Evaluate sprint/stop policies with the paper's protocols.")
     sub = p.add_subparsers(dest="cmd", required=True)
 
@@ -102,6 +103,7 @@ def _g(v: Any) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``agent-eval``: run an evaluation and print its result; returns the exit status."""
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     from agent.policy.metadata import ModelError

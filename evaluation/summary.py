@@ -144,6 +144,7 @@ def _sd_key(key: str) -> str:
 
 
 def stop_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Totals over the per-extent rows of a stop evaluation, with the rows under ``extents``."""
     return {"episodes": int(sum(r["episodes"] for r in rows)), "falls": int(sum(r["falls"] for r in rows)),
             "successes": int(sum(r["successes"] for r in rows)), "extents": rows}
 

@@ -66,6 +66,8 @@ class TraceCycle:
 
 @dataclass
 class Trace:
+    """A parsed real-server recording: its metadata line and the cycles."""
+
     meta: dict
     cycles: list[TraceCycle] = field(default_factory=list)
 

@@ -142,6 +142,8 @@ class Connection:
 
 @dataclass
 class PendingInit:
+    """An agent's ``(init ...)`` waiting to be applied: requested uniform number and team."""
+
     unum: int
     team_name: str
 

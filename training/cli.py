@@ -31,6 +31,7 @@ DEFAULT_STEPS = {"sprint": 200_000_000, "stop": 40_000_000}  # paper §3.4
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``agent-train`` argument parser."""
     p = argparse.ArgumentParser(prog="agent-train", description="Train a NAO skill (sprint/stop) with PPO in the embedded simulator.")
     p.add_argument("task", choices=("sprint", "stop"))
     p.add_argument("--robot-type", type=int, default=None, help="heterogeneous NAO type 0-4 (default 0, or the resumed run's)")
@@ -114,6 +115,7 @@ def _zpredictor_file(args: argparse.Namespace, state: dict[str, Any] | None) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``agent-train``: train (or resume) a run; returns the exit status."""
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
 

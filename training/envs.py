@@ -149,6 +149,7 @@ def _pose(robot_type: int, pose: dict[str, float]) -> np.ndarray:
 
 
 def stop_pose_deg(robot_type: int) -> np.ndarray:
+    """``behaviors.learned.STOP_POSE`` over all joints (robot joint order, deg), head joints 0."""
     from behaviors.learned import STOP_POSE
 
     return _pose(robot_type, STOP_POSE)

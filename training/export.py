@@ -159,6 +159,7 @@ def read_metadata(onnx_path: Path) -> PolicyMetadata:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``agent-export``: write a checkpoint's policy as ONNX; returns the exit status."""
     p = argparse.ArgumentParser(prog="agent-export", description="Export a training checkpoint as an ONNX policy.")
     p.add_argument("checkpoint", type=Path, help="run directory or its checkpoint/ directory")
     p.add_argument("out", type=Path, help="output .onnx file")

@@ -57,10 +57,12 @@ RAMP_S = 0.5
 
 
 def initial_params() -> np.ndarray:
+    """The starting parameter vector (``GAIT_PARAMS`` order and units)."""
     return np.array([p[1] for p in GAIT_PARAMS])
 
 
 def param_scales() -> np.ndarray:
+    """Per-parameter search scales (``GAIT_PARAMS`` order and units)."""
     return np.array([p[2] for p in GAIT_PARAMS])
 
 

@@ -82,10 +82,12 @@ def rollout_gaits(venv: VecEnv, params: np.ndarray, robot_type: int, episode_s: 
 
 
 def score(r: dict[str, np.ndarray], w: GaitFitness) -> np.ndarray:
+    """Fitness of each ``rollout_gaits`` row (higher is better)."""
     return r["dx"] - w.lateral_w * np.abs(r["dy"]) - w.fall_w * r["fell"] + w.survive_w * r["t_s"]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The gait search's argument parser."""
     p = argparse.ArgumentParser(prog="python -m training.gait_search", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--resume", action="store_true", help="continue from OUT/state.json")
@@ -104,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run (or resume) the CMA-ES gait search; returns the exit status."""
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     args.out.mkdir(parents=True, exist_ok=True)

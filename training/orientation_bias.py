@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class BiasMeasurement:
+    """Direction of the sprint episodes' displacement (mean and std, deg), speed and falls."""
+
     mean_deg: float
     std_deg: float
     episodes: int
@@ -73,6 +75,7 @@ def write_bias_to_onnx(path: Path, bias_deg: float, out: Path | None = None) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Measure (and with ``--write`` store) a policy's heading bias; returns the exit status."""
     from training.envs import OnnxBatchPolicy
 
     p = argparse.ArgumentParser(prog="python -m training.orientation_bias", description="Measure a sprint policy's heading bias.")

@@ -55,6 +55,7 @@ def plot_progress(run_dir: Path, out_png: Path, title: str | None = None) -> Pat
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Plot a training run's progress to a PNG; returns the exit status."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("out_png", type=Path)

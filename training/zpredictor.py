@@ -308,6 +308,7 @@ def mae_by_phase(pred: np.ndarray, data: ZData) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Collect data, fit and save the linear torso-height predictor; returns the exit status."""
     p = argparse.ArgumentParser(prog="python -m training.zpredictor", description="Fit the paper's linear torso-height predictor.")
     p.add_argument("--robot-type", type=int, default=0)
     p.add_argument("--out", type=Path, required=True)

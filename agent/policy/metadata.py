@@ -21,6 +21,8 @@ class ModelError(ValueError):
 
 @dataclass(frozen=True)
 class PolicyMetadata:
+    """What an exported policy records about how it was trained and how it must be run."""
+
     behavior: str  # "sprint", "stop", ...
     robot_type: int
     obs_layout_version: str

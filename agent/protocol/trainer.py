@@ -86,6 +86,8 @@ class BallCommand:
 
 @dataclass(frozen=True)
 class PlayModeCommand:
+    """``(playMode MODE)``."""
+
     mode: str
 
     def encode(self) -> str:
@@ -94,6 +96,8 @@ class PlayModeCommand:
 
 @dataclass(frozen=True)
 class KickOffCommand:
+    """``(kickOff Left|Right|None)``."""
+
     team: str  # Left | Right | None
 
     def encode(self) -> str:
@@ -102,6 +106,8 @@ class KickOffCommand:
 
 @dataclass(frozen=True)
 class TimeCommand:
+    """``(time T)``: set the game clock, s."""
+
     game_time_s: float
 
     def encode(self) -> str:
@@ -110,6 +116,8 @@ class TimeCommand:
 
 @dataclass(frozen=True)
 class ScoreCommand:
+    """``(score [(left N)] [(right N)])``."""
+
     left: int | None = None
     right: int | None = None
 
@@ -168,10 +176,12 @@ def ball_command(pos_m: Vec3 | None = None, vel_mps: Vec3 | None = None) -> str:
 
 
 def ball_pos_command(x_m: float, y_m: float, z_m: float) -> str:
+    """Put the ball centre at (x, y, z), m (world frame)."""
     return ball_command(pos_m=(x_m, y_m, z_m))
 
 
 def ball_vel_command(vx_mps: float, vy_mps: float, vz_mps: float) -> str:
+    """Set the ball's linear velocity, m/s (world frame)."""
     return ball_command(vel_mps=(vx_mps, vy_mps, vz_mps))
 
 

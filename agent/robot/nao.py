@@ -188,21 +188,25 @@ class RobotSpec:
         return tuple(n for n in self.joint_names if n not in self.head_joints)
 
     def joint(self, name: str) -> JointSpec:
+        """The joint with perceptor or effector ``name`` (KeyError if none)."""
         for j in self.joints:
             if name in (j.perceptor, j.effector):
                 return j
         raise KeyError(f"robot type {self.robot_type} has no joint {name!r}")
 
     def joint_index(self, name: str) -> int:
+        """Column of joint ``name`` (perceptor or effector) in ``joint_names``."""
         return self.joint_names.index(self.joint(name).perceptor)
 
     def body(self, name: str) -> BodySpec:
+        """The body called ``name`` (KeyError if none)."""
         for b in self.bodies:
             if b.name == name:
                 return b
         raise KeyError(f"robot type {self.robot_type} has no body {name!r}")
 
     def joint_of_child(self, child: str) -> JointSpec | None:
+        """The joint that moves body ``child`` (None for the torso)."""
         for j in self.joints:
             if j.child == child:
                 return j

@@ -92,6 +92,7 @@ def wrap_deg(a: np.ndarray | float) -> np.ndarray:
 
 
 def wrap_rad(a: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped into [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 

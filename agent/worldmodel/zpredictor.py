@@ -50,6 +50,8 @@ class ZFeatures:
 
 @runtime_checkable
 class ZPredictor(Protocol):
+    """Anything that estimates the torso height from ``ZFeatures``."""
+
     def predict(self, features: ZFeatures) -> np.ndarray:
         """Torso centre height above the ground, (N,) metres."""
         ...
