@@ -78,7 +78,7 @@ N_LINES = LINE_SEGMENTS_M.shape[0]
 
 @dataclass(frozen=True)
 class Rect:
-    """Axis-aligned rectangle on the ground (closed)."""
+    """Axis-aligned rectangle on the ground (closed); bounds in m, world frame."""
 
     x_min: float
     x_max: float
@@ -86,6 +86,7 @@ class Rect:
     y_max: float
 
     def contains(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Whether the point(s) (x, y), m, lie in the rectangle (elementwise)."""
         x, y = np.asarray(x), np.asarray(y)
         return (x >= self.x_min) & (x <= self.x_max) & (y >= self.y_min) & (y <= self.y_max)
 

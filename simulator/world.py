@@ -288,7 +288,7 @@ class World:
         return self._cmd.copy()
 
     def place(self, i: int, x: float, y: float, z: float, heading_deg: float, keep_joints: bool = True) -> None:
-        """Trainer move / beam of robot ``i``: torso centre (x, y, z), upright, RotZ(heading_deg).
+        """Trainer move / beam of robot ``i``: torso centre (x, y, z), m, upright, RotZ(heading_deg).
 
         ``heading_deg`` is the server's move angle A (A = -90 faces +x). Velocities zeroed.
         """
