@@ -46,6 +46,8 @@ _SIGMAS = np.array([0.0, SIGMA_H_DEG, SIGMA_V_DEG])  # distance noise is relativ
 _IMG_HALF = float(np.tan(np.radians(HALF_FOV_H_DEG)) * FOCAL_LENGTH_M)
 _IMG_HALF_V = float(np.tan(np.radians(HALF_FOV_V_DEG)) * FOCAL_LENGTH_M)
 _EPS = 1e-9
+_LINE_SLOT = np.arange(N_LINES)[None, :]  # (1, L) row numbers of PerceptionBatch.line_pol
+_LINE_SLOT.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -67,12 +69,23 @@ def draw_calibration_offset(rng: np.random.Generator, n: int) -> np.ndarray:
     return rng.uniform(-CAL_ERROR_ABS_M, CAL_ERROR_ABS_M, size=(n, 3))
 
 
-def _angles_deg(rel_head: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _angles_into(rel_head: np.ndarray, out: np.ndarray) -> None:
+    """Server angles of head-frame vectors (..., 3) into ``out[..., 1]`` (h) and ``out[..., 2]`` (v), deg."""
     x, y, z = rel_head[..., 0], rel_head[..., 1], rel_head[..., 2]
-    h = np.degrees(np.arctan2(y, x)) - 90.0
-    h = np.where(h <= -180.0, h + 360.0, h)  # atan2 in (-180, 180] -> h in (-270, 90]
-    v = np.degrees(np.arctan2(z, np.hypot(x, y)))
-    return h, v
+    h = out[..., 1]
+    np.degrees(np.arctan2(y, x, out=h), out=h)
+    h -= 90.0
+    wrap = h <= -180.0  # atan2 in (-180, 180] -> h in (-270, 90]
+    if wrap.any():
+        h[wrap] += 360.0
+    v = out[..., 2]
+    np.degrees(np.arctan2(z, np.hypot(x, y), out=v), out=v)
+
+
+def _polar_into(rel_head: np.ndarray, out: np.ndarray) -> None:
+    """(d, h, v) of head-frame vectors (..., 3) into ``out`` (..., 3); d = ``np.linalg.norm``."""
+    np.sqrt(np.add.reduce(rel_head * rel_head, axis=-1), out=out[..., 0])
+    _angles_into(rel_head, out)
 
 
 def _in_cone(h: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -80,15 +93,27 @@ def _in_cone(h: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _to_head(rel_world: np.ndarray, head_rot: np.ndarray) -> np.ndarray:
-    """R^T r for rel_world (N, K, 3), head_rot (N, 3, 3)."""
-    return np.einsum("nji,nkj->nki", head_rot, rel_world)
+    """R^T r for rel_world (N, K, 3), head_rot (N, 3, 3).
+
+    Bitwise ``np.einsum("nji,nkj->nki", head_rot, rel_world)`` (which sums
+    ``((0 + r0 R0i) + r1 R1i) + r2 R2i``; the trailing ``+ 0.0`` gives the same signed
+    zeros as its leading one), in a third less time."""
+    out = rel_world[..., 0:1] * head_rot[:, None, 0, :]
+    out += rel_world[..., 1:2] * head_rot[:, None, 1, :]
+    out += rel_world[..., 2:3] * head_rot[:, None, 2, :]
+    out += 0.0
+    return out
 
 
-def _apply_noise(pol: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    g = rng.standard_normal(pol.shape)
+def _add_noise(pol: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """``pol`` (..., 3) with the standard normal draws ``g`` (same shape) turned into the noise."""
     out = pol + g * _SIGMAS
     out[..., 0] = pol[..., 0] + g[..., 0] * pol[..., 0] * (SIGMA_DIST_PERCENT / 100.0)
     return out
+
+
+def _apply_noise(pol: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    return _add_noise(pol, rng.standard_normal(pol.shape))
 
 
 def _objects(
@@ -96,100 +121,124 @@ def _objects(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Polar (N, K, 3) and visibility (N, K) of point objects (landmarks, ball, parts)."""
     rel = obj_world - head_pos_m[:, None, :]
-    dist = np.linalg.norm(rel, axis=-1)  # unperturbed distance is reported
+    pol = np.empty(rel.shape)
+    np.sqrt(np.add.reduce(rel * rel, axis=-1), out=pol[..., 0])  # unperturbed distance is reported
     if cal is not None:
-        rel = rel + cal[:, None, :]
-    far = np.linalg.norm(rel, axis=-1) > MIN_DIST_M
-    h, v = _angles_deg(_to_head(rel, head_rot))
-    return np.stack([dist, h, v], axis=-1), far & _in_cone(h, v)
+        rel += cal[:, None, :]
+        far = np.sqrt(np.add.reduce(rel * rel, axis=-1)) > MIN_DIST_M
+    else:
+        far = pol[..., 0] > MIN_DIST_M
+    _angles_into(_to_head(rel, head_rot), pol)
+    return pol, far & _in_cone(pol[..., 1], pol[..., 2])
 
 
-def _seg_cross(
-    p0: np.ndarray, p1: np.ndarray, q0: tuple[float, float], q1: tuple[float, float]
-) -> tuple[np.ndarray, np.ndarray]:
-    """Intersection of image segments p0-p1 (..., 2) with the edge q0-q1 (inclusive bounds).
+_LINE_PTS_M = LINE_SEGMENTS_M.reshape(1, 2 * N_LINES, 3)  # (1, 2L, 3) endpoints, read-only view
+# image-rectangle edges in the server's order top, bottom, left, right: corner q0, direction
+# q1 - q0, and per edge the image axis that is fixed along it (ax) with the matching 3-D axis (c)
+_EDGES = (
+    ((-_IMG_HALF, _IMG_HALF_V), (_IMG_HALF, _IMG_HALF_V)),
+    ((-_IMG_HALF, -_IMG_HALF_V), (_IMG_HALF, -_IMG_HALF_V)),
+    ((-_IMG_HALF, _IMG_HALF_V), (-_IMG_HALF, -_IMG_HALF_V)),
+    ((_IMG_HALF, _IMG_HALF_V), (_IMG_HALF, -_IMG_HALF_V)),
+)
+_EDGE_Q0X = np.array([q0[0] for q0, _ in _EDGES])
+_EDGE_Q0Y = np.array([q0[1] for q0, _ in _EDGES])
+_EDGE_DX = np.array([q1[0] - q0[0] for q0, q1 in _EDGES])
+_EDGE_DY = np.array([q1[1] - q0[1] for q0, q1 in _EDGES])
+_EDGE_AX = np.array([0 if q0[0] == q1[0] else 1 for q0, q1 in _EDGES])  # image axis fixed along the edge
+_EDGE_C = np.where(_EDGE_AX == 0, 0, 2)  # head-frame axis of that image axis
+for _a in (_LINE_PTS_M, _EDGE_Q0X, _EDGE_Q0Y, _EDGE_DX, _EDGE_DY, _EDGE_AX, _EDGE_C):
+    _a.setflags(write=False)
+del _a
 
-    Returns (hit, s) where s is the parameter along p0 -> p1 of the crossing.
-    """
-    d = p1 - p0
-    e = (q1[0] - q0[0], q1[1] - q0[1])
-    den = d[..., 0] * e[1] - d[..., 1] * e[0]
-    ok = np.abs(den) > _EPS
-    den_safe = np.where(ok, den, 1.0)
-    wx, wy = q0[0] - p0[..., 0], q0[1] - p0[..., 1]
-    s = (wx * e[1] - wy * e[0]) / den_safe  # along p
-    u = (wx * d[..., 1] - wy * d[..., 0]) / den_safe  # along the edge
-    hit = ok & (s >= -_EPS) & (s <= 1 + _EPS) & (u >= -_EPS) & (u <= 1 + _EPS)
-    return hit, np.clip(s, 0.0, 1.0)
 
+def _clip_lines(
+    b: np.ndarray, e: np.ndarray, see_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """SenseLine's clipping of K lines that are not seen whole: head-frame endpoints ``b``,
+    ``e`` (K, 3), ``see_b`` (K,) whether the begin point passed the cone test.
 
-def _lines(
-    head_pos_m: np.ndarray, head_rot: np.ndarray, cal: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Polar endpoints (N, L, 2, 3) and validity (N, L) of the field lines, server SenseLine."""
-    n = head_pos_m.shape[0]
-    origin = head_pos_m if cal is None else head_pos_m - cal
-    rel_w = LINE_SEGMENTS_M[None].reshape(1, -1, 3) - origin[:, None, :]  # (N, 2L, 3)
-    rel = _to_head(rel_w, head_rot).reshape(n, N_LINES, 2, 3)
-    b, e = rel[:, :, 0], rel[:, :, 1]
-    pts = rel.copy()
-
-    h, v = _angles_deg(rel)
-    ok_pt = (np.linalg.norm(rel, axis=-1) > MIN_DIST_M) & _in_cone(h, v)
-    see_b, see_e = ok_pt[..., 0].copy(), ok_pt[..., 1].copy()
-    need = ~(see_b & see_e)
-
+    Returns the new endpoints (K, 3) each and whether each was replaced by a crossing
+    (K,) each. The four image edges are one axis of the arrays; the arithmetic per edge
+    is the server's term by term (bitwise the former loop over the edges, kept as the
+    reference in ``benchmarks/check_vision_speed_exact.py``)."""
     f = FOCAL_LENGTH_M
-    by, ey = b[..., 1], e[..., 1]
+    by, ey = b[:, 1], e[:, 1]
     c1 = (by < f) & (ey >= f)
     c2 = ~c1 & (ey < f) & (by >= f)
     with np.errstate(divide="ignore", invalid="ignore"):
         t1 = np.where(c1, (f - ey) / np.where(c1, by - ey, 1.0), 0.0)
         t2 = np.where(c2, (f - by) / np.where(c2, ey - by, 1.0), 0.0)
-    b3 = np.where(c1[..., None], e + (b - e) * t1[..., None], b)
-    e3 = np.where(c2[..., None], b + (e - b) * t2[..., None], e)
-    front = need & (b3[..., 1] > 0) & (e3[..., 1] > 0)
-
-    by3 = np.where(front, b3[..., 1], 1.0)
-    ey3 = np.where(front, e3[..., 1], 1.0)
-    bp = np.stack([b3[..., 0], b3[..., 2]], axis=-1) * (f / by3)[..., None]
-    ep = np.stack([e3[..., 0], e3[..., 2]], axis=-1) * (f / ey3)[..., None]
-    X, Z = _IMG_HALF, _IMG_HALF_V
-    edges = (((-X, Z), (X, Z)), ((-X, -Z), (X, -Z)), ((-X, Z), (-X, -Z)), ((X, Z), (X, -Z)))
-
-    n_hit = np.zeros(b.shape[:-1], np.int64)
-    first = np.zeros_like(b)
-    second = np.zeros_like(b)
-    for q0, q1 in edges:
-        hit, s = _seg_cross(ep, bp, q0, q1)  # parameter from the end point towards the begin point
-        ip = ep + (bp - ep) * s[..., None]
-        # 3-D point on e3 -> b3 that projects onto ip: solve along the edge's fixed image axis
-        ax = 0 if q0[0] == q1[0] else 1
-        c = 0 if ax == 0 else 2
-        k = ip[..., ax] / f
-        dvec = b3 - e3
-        den = dvec[..., c] - k * dvec[..., 1]
-        s3 = np.where(np.abs(den) > _EPS, (k * e3[..., 1] - e3[..., c]) / np.where(np.abs(den) > _EPS, den, 1.0), s)
-        x3 = e3 + dvec * np.clip(s3, 0.0, 1.0)[..., None]
-        hit = hit & front & (n_hit < 2)
-        put1 = hit & (n_hit == 0)
-        put2 = hit & (n_hit == 1)
-        first = np.where(put1[..., None], x3, first)
-        second = np.where(put2[..., None], x3, second)
-        n_hit = n_hit + hit
-
-    two = n_hit == 2
+    b3 = np.where(c1[:, None], e + (b - e) * t1[:, None], b)
+    e3 = np.where(c2[:, None], b + (e - b) * t2[:, None], e)
+    front = (b3[:, 1] > 0) & (e3[:, 1] > 0)
+    by3 = np.where(front, b3[:, 1], 1.0)
+    ey3 = np.where(front, e3[:, 1], 1.0)
+    bp = b3[:, 0::2] * (f / by3)[:, None]  # image points (x, z)
+    ep = e3[:, 0::2] * (f / ey3)[:, None]
+    # crossings of the image segment ep -> bp with each edge q0 -> q1: (K, 4)
+    d = bp - ep
+    d0, d1 = d[:, 0:1], d[:, 1:2]
+    den = d0 * _EDGE_DY - d1 * _EDGE_DX
+    ok = np.abs(den) > _EPS
+    den_safe = np.where(ok, den, 1.0)
+    wx = _EDGE_Q0X - ep[:, 0:1]
+    wy = _EDGE_Q0Y - ep[:, 1:2]
+    s = (wx * _EDGE_DY - wy * _EDGE_DX) / den_safe  # along ep -> bp
+    u = (wx * d1 - wy * d0) / den_safe  # along the edge
+    hit = ok & (s >= -_EPS) & (s <= 1 + _EPS) & (u >= -_EPS) & (u <= 1 + _EPS) & front[:, None]
+    np.clip(s, 0.0, 1.0, out=s)
+    # 3-D point on e3 -> b3 that projects onto the crossing: solve along the edge's fixed image axis
+    k = (ep[:, _EDGE_AX] + d[:, _EDGE_AX] * s) / f
+    dvec = b3 - e3
+    den3 = dvec[:, _EDGE_C] - k * dvec[:, 1:2]
+    big = np.abs(den3) > _EPS
+    s3 = np.where(big, (k * e3[:, 1:2] - e3[:, _EDGE_C]) / np.where(big, den3, 1.0), s)
+    x3 = e3[:, None, :] + dvec[:, None, :] * np.clip(s3, 0.0, 1.0)[..., None]  # (K, 4, 3)
+    # the first two crossings in edge order
+    cum = np.cumsum(hit, axis=1)
+    rows = np.arange(b.shape[0])
+    first = x3[rows, np.argmax(hit & (cum == 1), axis=1)]
+    second = x3[rows, np.argmax(hit & (cum == 2), axis=1)]
+    n_hit = cum[:, -1]
+    two = n_hit >= 2
     one = n_hit == 1
     set_b = two | (one & ~see_b)
     set_e = two | (one & see_b)
-    pts[:, :, 0] = np.where(set_b[..., None], first, b)
-    pts[:, :, 1] = np.where(two[..., None], second, np.where(set_e[..., None], first, e))
-    see_b = see_b | set_b
-    see_e = see_e | set_e
+    nb = np.where(set_b[:, None], first, b)
+    ne = np.where(two[:, None], second, np.where(set_e[:, None], first, e))
+    return nb, ne, set_b, set_e
 
-    h, v = _angles_deg(pts)
-    pol = np.stack([np.linalg.norm(pts, axis=-1), h, v], axis=-1)
-    return pol, see_b & see_e
+
+def _lines(
+    head_pos_m: np.ndarray, head_rot: np.ndarray, cal: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Polar endpoints (N, L, 2, 3) and validity (N, L) of the field lines, server SenseLine.
+
+    Lines seen whole keep their endpoints; only the others go through :func:`_clip_lines`,
+    and only endpoints that a crossing replaced get their polar coordinates recomputed."""
+    n = head_pos_m.shape[0]
+    origin = head_pos_m if cal is None else head_pos_m - cal
+    rel = _to_head(_LINE_PTS_M - origin[:, None, :], head_rot).reshape(n, N_LINES, 2, 3)
+    pol = np.empty(rel.shape)
+    _polar_into(rel, pol)
+    ok_pt = (pol[..., 0] > MIN_DIST_M) & (np.abs(pol[..., 1]) <= HALF_FOV_H_DEG) & (np.abs(pol[..., 2]) <= HALF_FOV_V_DEG)
+    see_b, see_e = ok_pt[..., 0], ok_pt[..., 1]
+    valid = see_b & see_e
+    idx = np.flatnonzero(~valid)
+    if idx.size:
+        rel_l = rel.reshape(-1, 2, 3)
+        sb = see_b.reshape(-1)[idx]
+        nb, ne, set_b, set_e = _clip_lines(rel_l[idx, 0], rel_l[idx, 1], sb)
+        valid.reshape(-1)[idx] = (sb | set_b) & (see_e.reshape(-1)[idx] | set_e)
+        pol_l = pol.reshape(-1, 2, 3)
+        for end, new, put in ((0, nb, set_b), (1, ne, set_e)):
+            if put.any():
+                pts = new[put]
+                sub = np.empty(pts.shape)
+                _polar_into(pts, sub)
+                pol_l[idx[put], end] = sub
+    return pol, valid
 
 
 def observe(
@@ -242,21 +291,22 @@ def observe(
     else:
         ppol, pseen = np.zeros((n, 0, N_PARTS, 3)), np.zeros((n, 0, N_PARTS), bool)
 
+    # only seen lines are reported: noise and rounding for those rows only (the RNG still
+    # draws for every line, in the same order)
+    lsel = lpol[lseen]
     if noise:
         pol = _apply_noise(pol, rng)
-        lpol = _apply_noise(lpol, rng)
+        lsel = _add_noise(lsel, rng.standard_normal(lpol.shape)[lseen])
         if m:
             ppol = _apply_noise(ppol, rng)
 
     pol = np.where(seen[..., None], np.round(pol, 2), 0.0)
     ppol = np.where(pseen[..., None], np.round(ppol, 2), 0.0)
-    lpol = np.round(lpol, 2)
 
     # pack visible lines to the front, keeping field order
-    order = np.argsort(~lseen, axis=1, kind="stable")
-    packed = np.take_along_axis(lpol, order[:, :, None, None], axis=1)
     count = lseen.sum(axis=1)
-    packed[np.arange(N_LINES)[None, :] >= count[:, None]] = 0.0
+    packed = np.zeros(lpol.shape)
+    packed[_LINE_SLOT < count[:, None]] = np.round(lsel, 2)
 
     out: dict[str, Any] = {
         "landmark_seen": seen[:, :8],
