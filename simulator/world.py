@@ -259,6 +259,15 @@ class World:
         self._drag_lin = np.concatenate([np.full(rb.size, cfg.drag_linear), [cfg.ball_drag_linear]])[:, None]
         self._drag_ang = np.concatenate([np.full(rb.size, cfg.drag_angular), [cfg.ball_drag_angular]])[:, None]
         self._drag_skip = np.zeros(n + 1, bool)  # [robot..., ball]: velocities just reset
+        # _apply_drag works on the drag bodies in id order: a slice when they are contiguous
+        # (views, no gathers or scatters), and one (B, 6) coefficient row per body laid out
+        # like xfrc_applied (force from the linear, torque from the angular velocity)
+        order = np.argsort(self._drag_b, kind="stable")
+        db = self._drag_b[order]
+        contiguous = db.size > 0 and np.array_equal(db, np.arange(db[0], db[0] + db.size))
+        self._drag_rows: slice | np.ndarray = slice(int(db[0]), int(db[0]) + db.size) if contiguous else db
+        self._drag_rows_root = self._drag_root[order]
+        self._drag_coef = np.concatenate([np.repeat(self._drag_lin[order], 3, 1), np.repeat(self._drag_ang[order], 3, 1)], 1)
         # explicit robot-floor pairs (independent worlds): keep pair friction = max(geom, floor)
         if m.npair:
             self._pair_g = np.where(m.pair_geom1 == self._floor_g, m.pair_geom2, m.pair_geom1).astype(np.int64)
@@ -541,22 +550,23 @@ class World:
         Set once per cycle (the server's pre-physics pass) in ``xfrc_applied``; zero for
         a robot (or the ball) whose velocities were reset since (``place``)."""
         d = self.data
-        b = self._drag_b
-        cv = d.cvel[b]
-        w = cv[:, :3]
-        r = d.xipos[b] - d.subtree_com[self._drag_root]
-        out = np.empty((b.size, 6))
+        rows = self._drag_rows
+        cv = d.cvel[rows]
+        r = d.xipos[rows] - d.subtree_com[self._drag_rows_root]
+        w0, w1, w2 = cv[:, 0], cv[:, 1], cv[:, 2]
+        r0, r1, r2 = r[:, 0], r[:, 1], r[:, 2]
+        out = np.empty((r.shape[0], 6))
         # v = v_c + w x r (cvel is the velocity of the point at the tree's com)
-        out[:, 3] = cv[:, 3] + w[:, 1] * r[:, 2] - w[:, 2] * r[:, 1]
-        out[:, 4] = cv[:, 4] + w[:, 2] * r[:, 0] - w[:, 0] * r[:, 2]
-        out[:, 5] = cv[:, 5] + w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]
-        out[:, 3:] *= self._drag_lin
-        np.multiply(w, self._drag_ang, out=out[:, :3])
+        out[:, 0] = cv[:, 3] + w1 * r2 - w2 * r1
+        out[:, 1] = cv[:, 4] + w2 * r0 - w0 * r2
+        out[:, 2] = cv[:, 5] + w0 * r1 - w1 * r0
+        out[:, 3:] = cv[:, :3]
+        out *= self._drag_coef  # (c_lin v, c_ang w)
+        np.negative(out, out=out)
         f = d.xfrc_applied
-        f[b, :3] = -out[:, 3:]
-        f[b, 3:] = -out[:, :3]
+        f[rows] = out
         if self._drag_skip.any():
-            f[b[self._drag_skip[self._drag_robot]]] = 0.0
+            f[self._drag_b[self._drag_skip[self._drag_robot]]] = 0.0
             self._drag_skip[:] = False
 
     def _motor_substep(self, cmd: np.ndarray, h: float, budget: np.ndarray) -> None:
