@@ -46,6 +46,37 @@ def accelerometer(v_now_mps: np.ndarray, v_prev_mps: np.ndarray, rot: np.ndarray
     return np.einsum("nji,nj->ni", rot, a_world)
 
 
+_AR8 = np.arange(8)
+_AR8.setflags(write=False)
+
+
+def foot_contact_sums(
+    owner: np.ndarray,
+    n_owners: int,
+    force_w: np.ndarray,
+    pos_w: np.ndarray,
+    foot_pos_w: np.ndarray,
+    foot_rot: np.ndarray,
+) -> np.ndarray:
+    """Sum contact forces per foot sensor, as one (n_owners, 8) block.
+
+    ``owner`` (C,) flat sensor index of each contact (robot * S + sensor), ``force_w``
+    (C, 3) force acting on the foot (world), ``pos_w`` (C, 3) contact points (world),
+    ``foot_pos_w``/``foot_rot`` (C, 3)/(C, 3, 3) pose of the foot body of each contact.
+    Columns per owner: force sum in the foot frame (0:3), force-weighted sum of contact
+    points in the foot frame (3:6), sum of weights (6) and the contact count (7).
+    Weight = |force|.
+    """
+    cols = np.empty((owner.size, 8))  # [f(3), p*w(3), w, 1] per contact, one bincount
+    np.einsum("cji,cj->ci", foot_rot, force_w, out=cols[:, 0:3])
+    p_local = np.einsum("cji,cj->ci", foot_rot, pos_w - foot_pos_w)
+    wgt = np.sqrt(np.einsum("ci,ci->c", force_w, force_w), out=cols[:, 6])
+    np.multiply(p_local, wgt[:, None], out=cols[:, 3:6])
+    cols[:, 7] = 1.0
+    idx = (owner * 8)[:, None] + _AR8
+    return np.bincount(idx.ravel(), cols.ravel(), n_owners * 8).reshape(n_owners, 8)
+
+
 def reduce_foot_contacts(
     owner: np.ndarray,
     n_owners: int,
@@ -54,24 +85,11 @@ def reduce_foot_contacts(
     foot_pos_w: np.ndarray,
     foot_rot: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sum contact forces per foot sensor.
+    """Sum contact forces per foot sensor (:func:`foot_contact_sums` split up).
 
-    ``owner`` (C,) flat sensor index of each contact (robot * S + sensor), ``force_w``
-    (C, 3) force acting on the foot (world), ``pos_w`` (C, 3) contact points (world),
-    ``foot_pos_w``/``foot_rot`` (C, 3)/(C, 3, 3) pose of the foot body of each contact.
     Returns per owner: force sum in the foot frame (n_owners, 3), force-weighted sum of
     contact points in the foot frame (n_owners, 3), sum of weights (n_owners,), and the
     contact count (n_owners,). Weight = |force|.
     """
-    f_local = np.einsum("cji,cj->ci", foot_rot, force_w)
-    p_local = np.einsum("cji,cj->ci", foot_rot, pos_w - foot_pos_w)
-    wgt = np.sqrt(np.einsum("ci,ci->c", force_w, force_w))
-    # one bincount over [f(3), p*w(3), w, 1] per contact
-    cols = np.empty((owner.size, 8))
-    cols[:, 0:3] = f_local
-    cols[:, 3:6] = p_local * wgt[:, None]
-    cols[:, 6] = wgt
-    cols[:, 7] = 1.0
-    idx = (owner[:, None] * 8 + np.arange(8)).ravel()
-    acc = np.bincount(idx, cols.ravel(), n_owners * 8).reshape(n_owners, 8)
+    acc = foot_contact_sums(owner, n_owners, force_w, pos_w, foot_pos_w, foot_rot)
     return acc[:, 0:3], acc[:, 3:6], acc[:, 6], acc[:, 7]

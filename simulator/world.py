@@ -20,7 +20,7 @@ from agent.perception import PerceptionBatch
 from agent.robot import RobotSpec, nao
 from simulator.mjcf import build_mjcf
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, PhysicsConfig, config_hash
-from simulator.sensors import accelerometer, quat_to_mat, reduce_foot_contacts, yaw_quat
+from simulator.sensors import accelerometer, foot_contact_sums, quat_to_mat, yaw_quat
 
 log = logging.getLogger(__name__)
 
@@ -236,6 +236,7 @@ class World:
         nang = max(b - a - 3 for a, b in self._v_range)
         self._ang_dofs = np.array([[min(a + 3 + k, b - 1) for k in range(nang)] for a, b in self._v_range], np.int64)
         self._foot_b_flat = self._foot_b.reshape(-1)
+        self._n_sensors = sl  # len(layout.force_sensors) (a property that rebuilds a tuple)
         self._ar3 = np.arange(3)
         # motor rows come first in efc, in equality-id order (fast path of _motor_substep)
         self._eq_row_flat = self._eq_to_flat[np.sort(self._eq_flat)]
@@ -463,11 +464,8 @@ class World:
         saved = [(d.qpos[slice(*self._q_range[i])].copy()) for i in frozen_idx]
         qpos_before = d.qpos.copy()
         # physics
-        n_own = self.n * len(self.layout.force_sensors)
-        fsum = np.zeros((n_own, 3))
-        psum = np.zeros((n_own, 3))
-        wsum = np.zeros(n_own)
-        cnt = np.zeros(n_own)
+        n_own = self.n * self._n_sensors
+        sums = np.zeros((n_own, 8))  # per foot sensor: force (3), weighted point (3), weight, count
         self._wake_contact[:] = False
         h = cfg.timestep_s
         budget = self._torque_budget()
@@ -482,18 +480,18 @@ class World:
                 budget += step_budget
             self._motor_substep(cmd, h, budget)
             if d.ncon:
-                self._foot_contacts(fsum, psum, wsum, cnt)
+                self._foot_contacts(sums)
         for i, qs in zip(frozen_idx, saved):
             d.qpos[slice(*self._q_range[i])] = qs
             d.qvel[slice(*self._v_range[i])] = 0.0
         self._guard_divergence(qpos_before)
         self._kin_dirty = True
         # sensors of this cycle
-        sl = len(self.layout.force_sensors)
+        sl = self._n_sensors
         k = cfg.substeps
-        on = (cnt > 0).reshape(self.n, sl) & self._svalid
-        f_avg = (fsum / k).reshape(self.n, sl, 3)
-        c_avg = (psum / np.maximum(wsum, 1e-12)[:, None]).reshape(self.n, sl, 3)
+        on = (sums[:, 7] > 0).reshape(self.n, sl) & self._svalid
+        f_avg = (sums[:, 0:3] / k).reshape(self.n, sl, 3)
+        c_avg = (sums[:, 3:6] / np.maximum(sums[:, 6], 1e-12)[:, None]).reshape(self.n, sl, 3)
         if frozen_idx.size:
             live = ~self.frozen
             self._frp_on[live] = on[live]
@@ -724,8 +722,9 @@ class World:
             a, b = self._v_range[i]
             self.data.qvel[a:b] = 0.0
 
-    def _foot_contacts(self, fsum: np.ndarray, psum: np.ndarray, wsum: np.ndarray, cnt: np.ndarray) -> None:
-        """Add this substep's foot contact forces (foot frame) to the per-sensor sums."""
+    def _foot_contacts(self, sums: np.ndarray) -> None:
+        """Add this substep's foot contacts to the per-sensor ``sums`` (S_total, 8) of
+        :func:`simulator.sensors.foot_contact_sums` (force and |force|-weighted point in the foot frame)."""
         d = self.data
         con = d.contact
         g = con.geom
@@ -740,28 +739,27 @@ class World:
                 self._wake_contact[r1[other & (r1 >= 0)]] = True
                 self._wake_contact[r2[other & (r2 >= 0)]] = True
         is1 = o1 >= 0
-        sel = np.nonzero(is1 | (o2 >= 0))[0]
+        any1 = bool(is1.any())  # a foot as geom1 (the floor pairs put it second)
+        sel = np.flatnonzero(is1 | (o2 >= 0)) if any1 else np.flatnonzero(o2 >= 0)
         if sel.size == 0:
             return
         adr = con.efc_address[sel]
-        ok = adr >= 0
-        if not ok.all():
+        if adr.min() < 0:
+            ok = adr >= 0
             sel, adr = sel[ok], adr[ok]
             if sel.size == 0:
                 return
-        ef = d.efc_force
-        f_c = ef[adr[:, None] + self._ar3]
+        f_c = d.efc_force[adr[:, None] + self._ar3]
         frame = con.frame[sel].reshape(-1, 3, 3)
         f_on_g2 = np.einsum("cji,cj->ci", frame, f_c)  # contact frame -> world, force on geom2
-        is1 = is1[sel]
-        owner = np.where(is1, o1[sel], o2[sel])
-        force = np.where(is1[:, None], -f_on_g2, f_on_g2)
+        if any1:
+            is1 = is1[sel]
+            owner = np.where(is1, o1[sel], o2[sel])
+            force = np.where(is1[:, None], -f_on_g2, f_on_g2)
+        else:
+            owner, force = o2[sel], f_on_g2
         body = self._foot_b_flat[owner]
-        f, p, w, c = reduce_foot_contacts(owner, fsum.shape[0], force, con.pos[sel], d.xpos[body], d.xmat[body].reshape(-1, 3, 3))
-        fsum += f
-        psum += p
-        wsum += w
-        cnt += c
+        sums += foot_contact_sums(owner, sums.shape[0], force, con.pos[sel], d.xpos[body], d.xmat[body].reshape(-1, 3, 3))
 
     # ------------------------------------------------------------------ perception
     def _kin(self) -> None:
