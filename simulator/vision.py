@@ -48,6 +48,8 @@ _IMG_HALF_V = float(np.tan(np.radians(HALF_FOV_V_DEG)) * FOCAL_LENGTH_M)
 _EPS = 1e-9
 _LINE_SLOT = np.arange(N_LINES)[None, :]  # (1, L) row numbers of PerceptionBatch.line_pol
 _LINE_SLOT.setflags(write=False)
+_AR2 = np.arange(2)
+_AR2.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -69,40 +71,46 @@ def draw_calibration_offset(rng: np.random.Generator, n: int) -> np.ndarray:
     return rng.uniform(-CAL_ERROR_ABS_M, CAL_ERROR_ABS_M, size=(n, 3))
 
 
-def _angles_into(rel_head: np.ndarray, out: np.ndarray) -> None:
-    """Server angles of head-frame vectors (..., 3) into ``out[..., 1]`` (h) and ``out[..., 2]`` (v), deg."""
-    x, y, z = rel_head[..., 0], rel_head[..., 1], rel_head[..., 2]
-    h = out[..., 1]
-    np.degrees(np.arctan2(y, x, out=h), out=h)
-    h -= 90.0
-    wrap = h <= -180.0  # atan2 in (-180, 180] -> h in (-270, 90]
-    if wrap.any():
-        h[wrap] += 360.0
-    v = out[..., 2]
-    np.degrees(np.arctan2(z, np.hypot(x, y), out=v), out=v)
-
-
-def _polar_into(rel_head: np.ndarray, out: np.ndarray) -> None:
-    """(d, h, v) of head-frame vectors (..., 3) into ``out`` (..., 3); d = ``np.linalg.norm``."""
-    np.sqrt(np.add.reduce(rel_head * rel_head, axis=-1), out=out[..., 0])
-    _angles_into(rel_head, out)
-
-
 def _in_cone(h: np.ndarray, v: np.ndarray) -> np.ndarray:
     return (np.abs(h) <= HALF_FOV_H_DEG) & (np.abs(v) <= HALF_FOV_V_DEG)
 
 
-def _to_head(rel_world: np.ndarray, head_rot: np.ndarray) -> np.ndarray:
-    """R^T r for rel_world (N, K, 3), head_rot (N, 3, 3).
+def _to_head_xyz(w: tuple[np.ndarray, np.ndarray, np.ndarray], head_rot: np.ndarray) -> list[np.ndarray]:
+    """R^T r for vectors r given by their world components ``w`` (three (N, K) arrays),
+    head_rot (N, 3, 3): the three head-frame components.
 
-    Bitwise ``np.einsum("nji,nkj->nki", head_rot, rel_world)`` (which sums
+    Bitwise ``np.einsum("nji,nkj->nki", head_rot, r)`` (which sums
     ``((0 + r0 R0i) + r1 R1i) + r2 R2i``; the trailing ``+ 0.0`` gives the same signed
-    zeros as its leading one), in a third less time."""
-    out = rel_world[..., 0:1] * head_rot[:, None, 0, :]
-    out += rel_world[..., 1:2] * head_rot[:, None, 1, :]
-    out += rel_world[..., 2:3] * head_rot[:, None, 2, :]
-    out += 0.0
+    zeros as its leading one), with the K axis innermost: a third of the time."""
+    out = []
+    for i in range(3):
+        c = w[0] * head_rot[:, 0, i, None]
+        c += w[1] * head_rot[:, 1, i, None]
+        c += w[2] * head_rot[:, 2, i, None]
+        c += 0.0
+        out.append(c)
     return out
+
+
+def _norm_xyz(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """|(x, y, z)|: ``np.linalg.norm``'s value (it sums the squares in component order)."""
+    d = x * x
+    d += y * y
+    d += z * z
+    return np.sqrt(d, out=d)
+
+
+def _angles_xyz(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Server angles (h, v), deg, of head-frame vectors given by their components."""
+    h = np.arctan2(y, x)
+    np.degrees(h, out=h)
+    h -= 90.0
+    wrap = h <= -180.0  # atan2 in (-180, 180] -> h in (-270, 90]
+    if wrap.any():
+        h[wrap] += 360.0
+    v = np.arctan2(z, np.hypot(x, y))
+    np.degrees(v, out=v)
+    return h, v
 
 
 def _add_noise(pol: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -120,19 +128,18 @@ def _objects(
     obj_world: np.ndarray, head_pos_m: np.ndarray, head_rot: np.ndarray, cal: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Polar (N, K, 3) and visibility (N, K) of point objects (landmarks, ball, parts)."""
-    rel = obj_world - head_pos_m[:, None, :]
-    pol = np.empty(rel.shape)
-    np.sqrt(np.add.reduce(rel * rel, axis=-1), out=pol[..., 0])  # unperturbed distance is reported
+    rel = [obj_world[..., j] - head_pos_m[:, j, None] for j in range(3)]  # (N, K) components
+    dist = _norm_xyz(*rel)  # unperturbed distance is reported
     if cal is not None:
-        rel += cal[:, None, :]
-        far = np.sqrt(np.add.reduce(rel * rel, axis=-1)) > MIN_DIST_M
+        rel = [rel[j] + cal[:, j, None] for j in range(3)]
+        far = _norm_xyz(*rel) > MIN_DIST_M
     else:
-        far = pol[..., 0] > MIN_DIST_M
-    _angles_into(_to_head(rel, head_rot), pol)
-    return pol, far & _in_cone(pol[..., 1], pol[..., 2])
+        far = dist > MIN_DIST_M
+    h, v = _angles_xyz(*_to_head_xyz(rel, head_rot))
+    return np.stack([dist, h, v], axis=-1), far & _in_cone(h, v)
 
 
-_LINE_PTS_M = LINE_SEGMENTS_M.reshape(1, 2 * N_LINES, 3)  # (1, 2L, 3) endpoints, read-only view
+_LINE_PTS_T = np.ascontiguousarray(LINE_SEGMENTS_M.reshape(2 * N_LINES, 3).T)  # (3, 2L) endpoint coordinates
 # image-rectangle edges in the server's order top, bottom, left, right: corner q0, direction
 # q1 - q0, and per edge the image axis that is fixed along it (ax) with the matching 3-D axis (c)
 _EDGES = (
@@ -147,35 +154,33 @@ _EDGE_DX = np.array([q1[0] - q0[0] for q0, q1 in _EDGES])
 _EDGE_DY = np.array([q1[1] - q0[1] for q0, q1 in _EDGES])
 _EDGE_AX = np.array([0 if q0[0] == q1[0] else 1 for q0, q1 in _EDGES])  # image axis fixed along the edge
 _EDGE_C = np.where(_EDGE_AX == 0, 0, 2)  # head-frame axis of that image axis
-for _a in (_LINE_PTS_M, _EDGE_Q0X, _EDGE_Q0Y, _EDGE_DX, _EDGE_DY, _EDGE_AX, _EDGE_C):
+for _a in (_LINE_PTS_T, _EDGE_Q0X, _EDGE_Q0Y, _EDGE_DX, _EDGE_DY, _EDGE_AX, _EDGE_C):
     _a.setflags(write=False)
 del _a
 
 
-def _clip_lines(
-    b: np.ndarray, e: np.ndarray, see_b: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """SenseLine's clipping of K lines that are not seen whole: head-frame endpoints ``b``,
-    ``e`` (K, 3), ``see_b`` (K,) whether the begin point passed the cone test.
+def _clip_lines(be: np.ndarray, see_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """SenseLine's clipping of K lines that are not seen whole: head-frame endpoints
+    ``be`` (K, 2, 3) (begin, end), ``see_b`` (K,) whether the begin point passed the cone test.
 
-    Returns the new endpoints (K, 3) each and whether each was replaced by a crossing
-    (K,) each. The four image edges are one axis of the arrays; the arithmetic per edge
-    is the server's term by term (bitwise the former loop over the edges, kept as the
-    reference in ``benchmarks/check_vision_speed_exact.py``)."""
+    Returns the endpoints (K, 2, 3) with the crossings put in and which of them a
+    crossing replaced (K, 2). Both endpoints and the four image edges are array axes;
+    the arithmetic per endpoint and edge is the server's term by term (bitwise the
+    former code, kept as the reference in ``benchmarks/check_vision_speed_exact.py``)."""
     f = FOCAL_LENGTH_M
-    by, ey = b[:, 1], e[:, 1]
-    c1 = (by < f) & (ey >= f)
-    c2 = ~c1 & (ey < f) & (by >= f)
+    # an endpoint behind the plane y = f while the other one is not moves onto the plane
+    y = be[:, :, 1]
+    yo = y[:, ::-1]  # the other endpoint's
+    on = (y < f) & (yo >= f)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = np.where(c1, (f - ey) / np.where(c1, by - ey, 1.0), 0.0)
-        t2 = np.where(c2, (f - by) / np.where(c2, ey - by, 1.0), 0.0)
-    b3 = np.where(c1[:, None], e + (b - e) * t1[:, None], b)
-    e3 = np.where(c2[:, None], b + (e - b) * t2[:, None], e)
-    front = (b3[:, 1] > 0) & (e3[:, 1] > 0)
-    by3 = np.where(front, b3[:, 1], 1.0)
-    ey3 = np.where(front, e3[:, 1], 1.0)
-    bp = b3[:, 0::2] * (f / by3)[:, None]  # image points (x, z)
-    ep = e3[:, 0::2] * (f / ey3)[:, None]
+        t = np.where(on, (f - yo) / np.where(on, y - yo, 1.0), 0.0)
+    other = be[:, ::-1]
+    be3 = np.where(on[..., None], other + (be - other) * t[..., None], be)
+    y3 = be3[:, :, 1]
+    front = (y3[:, 0] > 0) & (y3[:, 1] > 0)
+    img = be3[:, :, 0::2] * (f / np.where(front[:, None], y3, 1.0))[..., None]  # image points (x, z)
+    bp, ep = img[:, 0], img[:, 1]
+    b3, e3 = be3[:, 0], be3[:, 1]
     # crossings of the image segment ep -> bp with each edge q0 -> q1: (K, 4)
     d = bp - ep
     d0, d1 = d[:, 0:1], d[:, 1:2]
@@ -195,19 +200,20 @@ def _clip_lines(
     big = np.abs(den3) > _EPS
     s3 = np.where(big, (k * e3[:, 1:2] - e3[:, _EDGE_C]) / np.where(big, den3, 1.0), s)
     x3 = e3[:, None, :] + dvec[:, None, :] * np.clip(s3, 0.0, 1.0)[..., None]  # (K, 4, 3)
-    # the first two crossings in edge order
+    # the first two crossings in edge order: two replace both endpoints, one replaces the
+    # endpoint that failed the cone test (the end point when both failed)
     cum = np.cumsum(hit, axis=1)
-    rows = np.arange(b.shape[0])
+    rows = np.arange(be.shape[0])
     first = x3[rows, np.argmax(hit & (cum == 1), axis=1)]
-    second = x3[rows, np.argmax(hit & (cum == 2), axis=1)]
     n_hit = cum[:, -1]
     two = n_hit >= 2
-    one = n_hit == 1
-    set_b = two | (one & ~see_b)
-    set_e = two | (one & see_b)
-    nb = np.where(set_b[:, None], first, b)
-    ne = np.where(two[:, None], second, np.where(set_e[:, None], first, e))
-    return nb, ne, set_b, set_e
+    put = np.empty(y.shape, bool)
+    np.logical_or(two, (n_hit == 1) & ~see_b, out=put[:, 0])
+    np.logical_or(two, (n_hit == 1) & see_b, out=put[:, 1])
+    cross = np.empty(be.shape)
+    cross[:, 0] = first
+    cross[:, 1] = np.where(two[:, None], x3[rows, np.argmax(hit & (cum == 2), axis=1)], first)
+    return np.where(put[..., None], cross, be), put
 
 
 def _lines(
@@ -219,25 +225,27 @@ def _lines(
     and only endpoints that a crossing replaced get their polar coordinates recomputed."""
     n = head_pos_m.shape[0]
     origin = head_pos_m if cal is None else head_pos_m - cal
-    rel = _to_head(_LINE_PTS_M - origin[:, None, :], head_rot).reshape(n, N_LINES, 2, 3)
-    pol = np.empty(rel.shape)
-    _polar_into(rel, pol)
-    ok_pt = (pol[..., 0] > MIN_DIST_M) & (np.abs(pol[..., 1]) <= HALF_FOV_H_DEG) & (np.abs(pol[..., 2]) <= HALF_FOV_V_DEG)
-    see_b, see_e = ok_pt[..., 0], ok_pt[..., 1]
-    valid = see_b & see_e
+    # endpoint coordinates as (N, 2L) arrays, endpoints innermost
+    xyz = _to_head_xyz([_LINE_PTS_T[j] - origin[:, j, None] for j in range(3)], head_rot)
+    d = _norm_xyz(*xyz)
+    h, v = _angles_xyz(*xyz)
+    pol = np.stack([d, h, v], axis=-1).reshape(n, N_LINES, 2, 3)
+    ok_pt = ((d > MIN_DIST_M) & (np.abs(h) <= HALF_FOV_H_DEG) & (np.abs(v) <= HALF_FOV_V_DEG)).reshape(n, N_LINES, 2)
+    valid = ok_pt[..., 0] & ok_pt[..., 1]
     idx = np.flatnonzero(~valid)
     if idx.size:
-        rel_l = rel.reshape(-1, 2, 3)
-        sb = see_b.reshape(-1)[idx]
-        nb, ne, set_b, set_e = _clip_lines(rel_l[idx, 0], rel_l[idx, 1], sb)
-        valid.reshape(-1)[idx] = (sb | set_b) & (see_e.reshape(-1)[idx] | set_e)
-        pol_l = pol.reshape(-1, 2, 3)
-        for end, new, put in ((0, nb, set_b), (1, ne, set_e)):
-            if put.any():
-                pts = new[put]
-                sub = np.empty(pts.shape)
-                _polar_into(pts, sub)
-                pol_l[idx[put], end] = sub
+        ok_l = ok_pt.reshape(-1, 2)[idx]
+        pts = (2 * idx)[:, None] + _AR2  # flat endpoint numbers of those lines
+        x, y, z = xyz
+        be = np.stack([x.reshape(-1)[pts], y.reshape(-1)[pts], z.reshape(-1)[pts]], axis=-1)
+        new, put = _clip_lines(be, ok_l[:, 0])
+        ok_l |= put
+        valid.reshape(-1)[idx] = ok_l[:, 0] & ok_l[:, 1]
+        row, end = np.nonzero(put)
+        if row.size:
+            p = new[row, end]
+            x, y, z = p[:, 0], p[:, 1], p[:, 2]
+            pol.reshape(-1, 2, 3)[idx[row], end] = np.stack([_norm_xyz(x, y, z), *_angles_xyz(x, y, z)], axis=-1)
     return pol, valid
 
 
