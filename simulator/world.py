@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from agent.constants import GRAVITY_MPS2
-from agent.perception import PerceptionBatch
+from agent.perception import LANDMARK_NAMES, MAX_LINES, PerceptionBatch
 from agent.robot import RobotSpec, nao
 from simulator.mjcf import build_mjcf
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, PhysicsConfig, config_hash
@@ -231,6 +231,8 @@ class World:
             mujoco.mj_Euler if int(m.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_EULER) else mujoco.mj_implicit
         )
         self._root_v3 = self._root_v[:, None] + np.arange(3)
+        self._root_w3 = self._root_v3 + 3  # angular velocity dofs
+        self._jmissing = None if self._jvalid.all() else ~self._jvalid  # layout columns a robot lacks
         self._root_q3 = self._root_q[:, None] + np.arange(3)
         self._root_q4 = self._root_q[:, None] + 3 + np.arange(4)
         nang = max(b - a - 3 for a, b in self._v_range)
@@ -770,7 +772,8 @@ class World:
     def joint_deg(self) -> np.ndarray:
         """(N, J) joint angles in layout order, deg (unrounded; 0 for missing columns)."""
         out = np.degrees(self.data.qpos[self._jq])
-        out[~self._jvalid] = 0.0
+        if self._jmissing is not None:
+            out[self._jmissing] = 0.0
         return out
 
     def perceive(self, players: Any = None, own_index: np.ndarray | None = None) -> PerceptionBatch:
@@ -780,18 +783,32 @@ class World:
         the full vision result of the last vision cycle is kept in ``self.last_vision``.
         """
         n = self.n
-        b = PerceptionBatch.zeros(n, self.layout)
-        b.time_s[:] = round(self.cycle * CYCLE_S, 2)
-        b.game_time_s[:] = self.game_time_s
-        b.play_mode[:] = self.play_mode
-        gyr = np.degrees(self.data.qvel[self._root_v3 + 3])
-        gyr[self.frozen] = 0.0
-        b.gyro_dps[:] = np.round(gyr, 2)
-        b.acc_mps2[:] = np.round(self._acc, 2)
-        b.joint_deg[:] = np.round(self.joint_deg(), 2)
-        b.force_contact[:] = self._frp_on
-        b.force_f_n[:] = np.round(self._frp_f, 2)
-        b.force_c_m[:] = np.round(self._frp_c, 2)
+        game_time_s = np.empty(n)
+        game_time_s[:] = self.game_time_s
+        play_mode = np.empty(n, np.int16)
+        play_mode[:] = self.play_mode
+        gyr = np.degrees(self.data.qvel[self._root_w3])
+        if self.frozen.any():
+            gyr[self.frozen] = 0.0
+        lm = len(LANDMARK_NAMES)
+        b = PerceptionBatch(  # the fields of PerceptionBatch.zeros(n, self.layout), filled
+            time_s=np.full(n, round(self.cycle * CYCLE_S, 2)),
+            game_time_s=game_time_s,
+            play_mode=play_mode,
+            gyro_dps=np.round(gyr, 2),
+            acc_mps2=np.round(self._acc, 2),
+            joint_deg=np.round(self.joint_deg(), 2),
+            force_contact=self._frp_on.copy(),
+            force_c_m=np.round(self._frp_c, 2),
+            force_f_n=np.round(self._frp_f, 2),
+            vision=np.zeros(n, bool),
+            landmark_seen=np.zeros((n, lm), bool),
+            landmark_pol=np.zeros((n, lm, 3)),
+            ball_seen=np.zeros(n, bool),
+            ball_pol=np.zeros((n, 3)),
+            line_count=np.zeros(n, np.int16),
+            line_pol=np.zeros((n, MAX_LINES, 2, 3)),
+        )
         if self._vision_mod is not None:
             see = (self.vision_phase % VISION_INTERVAL) == 0
             if see.any():
@@ -807,9 +824,14 @@ class World:
                     players=players,
                     own_index=None if own_index is None else np.asarray(own_index)[idx],
                 )
-                b.vision[idx] = True
-                for key in _VISION_KEYS:
-                    getattr(b, key)[idx] = obs[key]
+                if idx.size == n:  # every robot sees (the usual case): plain copies
+                    b.vision[:] = True
+                    for key in _VISION_KEYS:
+                        getattr(b, key)[...] = obs[key]
+                else:
+                    b.vision[idx] = True
+                    for key in _VISION_KEYS:
+                        getattr(b, key)[idx] = obs[key]
                 obs["robots"] = idx
                 self.last_vision = obs
         return b
