@@ -1,12 +1,14 @@
 """Exactness and CPU check of the vision / World hot-spot rewrites (perception speed-up).
 
 The library's ``simulator.vision`` (line clipping on the lines that need it, four image
-edges at once, einsum-free head-frame rotation, noise and rounding of the seen lines
-only), ``World._apply_drag`` (contiguous body rows), ``World._foot_contacts`` with
-``sensors.foot_contact_sums`` (one (S, 8) sum block) and ``World.step``/``perceive``
-must give bitwise the same results as the implementations they replaced. This script
-keeps frozen copies of those implementations (``_ref_*`` below, and ``RefWorld``) and
-requires, in several seeded scenarios (the bench's 32 marching NAOs, standing robots that
+edges at once, einsum-free head-frame rotation on (N, K) component arrays, noise and
+rounding of the seen lines only), ``World._apply_drag`` (contiguous body rows),
+``World._foot_contacts`` with ``sensors.foot_contact_sums`` (one (S, 8) sum block),
+``sensors.quat_to_mat`` (nine entries at once), the fast path of ``World._motor_substep``
+(slices instead of identity gathers) and ``World.step``/``perceive``/``joint_deg`` must give
+bitwise the same results as the implementations they replaced. This script keeps frozen
+copies of those implementations (``_ref_*`` below, and ``RefWorld``) and requires, in
+several seeded scenarios (the bench's 32 marching NAOs, standing robots that
 freeze, robots that fall, types 0-4 with the type-4 toe sensors, a shared field with
 players seen, heads sweeping lines across the field-of-view edges, no-noise vision):
 
@@ -19,10 +21,11 @@ players seen, heads sweeping lines across the field-of-view edges, no-noise visi
   ``include_self``) -- it prints how often each clipping case occurred.
 
 It then times the bench scenario (one World of 32 NAOs, ``_march_speeds``, step +
-perceive) with the reference and the library interleaved and prints the CPU time
-(``time.process_time``) per robot-cycle, min over the rounds. Exits 1 on any mismatch.
+perceive) with the reference and the library in alternating short blocks and prints the
+CPU time (``time.process_time``) per robot-cycle, min over the blocks, and the median of
+the paired block ratios. Exits 1 on any mismatch.
 
-    .venv/bin/python benchmarks/check_vision_speed_exact.py [--cycles 60] [--frames 600] [--rounds 5] [--no-timing | --timing-only]
+    .venv/bin/python benchmarks/check_vision_speed_exact.py [--cycles 60] [--frames 600] [--rounds 40] [--no-timing | --timing-only]
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import time
 import types
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from agent.constants import GRAVITY_MPS2
@@ -366,7 +370,7 @@ def _ref_reduce_foot_contacts(
 
 
 class RefWorld(World):
-    """World with the reference step / drag / foot contacts / perceive and vision."""
+    """World with the reference step / motor substep / drag / foot contacts / perceive and vision."""
 
     def __init__(self, *args: Any, **kw: Any) -> None:
         super().__init__(*args, **kw)
@@ -518,6 +522,98 @@ class RefWorld(World):
         psum += p
         wsum += w
         cnt += c
+
+    def _motor_substep(self, cmd: np.ndarray, h: float, budget: np.ndarray) -> None:
+        """One MuJoCo substep with ODE-like velocity motors.
+
+        Each hinge's motor is an equality row (reference q + v*h, reaches ``v`` within the
+        substep). Like ODE's motor row (FMax 10 N*m over a 0.02 s step) a motor may spend at
+        most ``torque_limit * cycle`` of impulse per cycle (``budget``, per motor, N*m*s,
+        updated in place). A motor whose row would need more than its remaining budget
+        is switched off for this substep and applies exactly the remaining budget
+        instead (re-solved before integrating, so the limit is never exceeded).
+        """
+        m, d = self.model, self.data
+        ref = d.qpos[self._jq_flat] + cmd * h
+        if self._motor_comp is not None:
+            ref += self._motor_comp
+        m.eq_data[self._eq_flat, 0] = ref
+        limit = np.maximum(budget, 0.0) * (1.0 / h)  # N*m allowed in this substep
+        active = limit > 0.0
+        all_active = bool(active.all())
+        if all_active:
+            if not self._eq_all_on:
+                d.eq_active[self._eq_flat] = 1
+                self._eq_all_on = True
+        else:
+            d.eq_active[self._eq_flat] = active
+            self._eq_all_on = False
+        if self._sat_applied:
+            d.qfrc_applied[self._jv_flat] = 0.0
+            self._sat_applied = False
+        mujoco.mj_forward(m, d)
+        neq = self._eq_flat.size
+        if all_active and d.nefc >= neq and d.efc_type[neq - 1] == self._efc_equality:
+            # fast path: the motor rows are the first efc rows, in equality-id order
+            f = d.efc_force[:neq]
+            over = np.abs(f) > limit[self._eq_row_flat]
+            if not over.any():
+                budget[self._eq_row_flat] -= np.abs(f) * h
+                if self._motor_comp is not None:
+                    # the soft row reaches aref - R*f: shift the next reference by R*f/k
+                    self._motor_comp[self._eq_row_flat] = d.efc_R[:neq] * f * self._motor_k_inv
+                self._integrate(m, d)
+                return
+        if self._motor_comp is not None:
+            self._motor_comp[:] = 0.0
+        sat_torque = np.zeros_like(cmd)
+        eq = self._efc_equality
+        applied = d.qfrc_applied.copy()
+        for it in range(6):
+            if it:
+                self._resolve(applied)
+            nefc = d.nefc
+            rows = np.nonzero(d.efc_type[:nefc] == eq)[0]
+            flat = self._eq_to_flat[d.efc_id[rows]]
+            f = d.efc_force[rows]
+            ok = flat >= 0
+            flat, f = flat[ok], f[ok]
+            over = np.abs(f) > limit[flat]
+            # active set: a switched-off motor whose limit torque would carry the joint past
+            # its target speed needs less than the limit -> switch its row back on
+            sat = np.nonzero(sat_torque != 0.0)[0]
+            back = np.zeros(0, np.int64)
+            if sat.size:
+                jv = self._jv_flat[sat]
+                v_end = d.qvel[jv] + h * d.qacc[jv]
+                back = sat[(v_end - cmd[sat]) * np.sign(sat_torque[sat]) > 0.0]
+            if not over.any() and back.size == 0:
+                break
+            if it == 5:
+                break
+            if back.size:
+                sat_torque[back] = 0.0
+                active[back] = True
+                d.eq_active[self._eq_flat[back]] = 1
+                d.qfrc_applied[self._jv_flat[back]] = 0.0
+            hit = flat[over]
+            sat_torque[hit] = np.sign(f[over]) * limit[hit]
+            active[hit] = False
+            d.eq_active[self._eq_flat[hit]] = 0
+            d.qfrc_applied[self._jv_flat[hit]] = sat_torque[hit]
+            self._eq_all_on = False
+            self._sat_applied = True
+        used = np.zeros_like(cmd)
+        used[flat] = np.abs(f)
+        used[~active] = np.abs(sat_torque[~active])
+        budget -= used * h
+        self._integrate(m, d)
+
+    def joint_deg(self) -> np.ndarray:
+        """(N, J) joint angles in layout order, deg (unrounded; 0 for missing columns)."""
+        out = np.degrees(self.data.qpos[self._jq])
+        out[~self._jvalid] = 0.0
+        return out
 
     def perceive(self, players: Any = None, own_index: np.ndarray | None = None) -> PerceptionBatch:
         """The perception of every robot after the last ``step()`` (see class docstring).
@@ -807,22 +903,27 @@ def _bench_world(cls: type) -> tuple[World, Any]:
 
 
 def timing(rounds: int, cycles: int) -> None:
+    """Reference and library alternate in short blocks (the machine's load changes slowly);
+    reports the min over the blocks of each and the median of the paired ratios."""
     (_, run_new), (_, run_ref) = _bench_world(World), _bench_world(RefWorld)
-    best = {"reference": np.inf, "library": np.inf}
-    for _ in range(rounds):
-        for name, run in (("reference", run_ref), ("library", run_new)):
-            best[name] = min(best[name], run(cycles) / (cycles * 32))
-    ref, new = best["reference"] * 1e6, best["library"] * 1e6
-    print(f"bench (1 World, 32 NAOs, march, step+perceive), CPU per robot-cycle, min of {rounds} x {cycles} cycles:")
-    print(f"  reference {ref:7.2f} us   library {new:7.2f} us   ({100 * (1 - new / ref):+.1f} % less CPU)")
+    ref_t, new_t = [], []
+    for k in range(rounds):
+        pair = ((ref_t, run_ref), (new_t, run_new)) if k % 2 == 0 else ((new_t, run_new), (ref_t, run_ref))
+        for times, run in pair:
+            times.append(run(cycles) / (cycles * 32))
+    ref, new = min(ref_t) * 1e6, min(new_t) * 1e6
+    ratio = float(np.median(np.array(new_t) / np.array(ref_t)))
+    print(f"bench (1 World, 32 NAOs, march, step+perceive), CPU per robot-cycle, {rounds} alternating blocks of {cycles} cycles:")
+    print(f"  reference {ref:7.2f} us   library {new:7.2f} us (min)   {100 * (1 - new / ref):+.1f} % less CPU"
+          f" (median of the paired blocks {100 * (1 - ratio):+.1f} %)")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cycles", type=int, default=60, help="cycles per world scenario")
     ap.add_argument("--frames", type=int, default=600, help="random vision frames")
-    ap.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
-    ap.add_argument("--timing-cycles", type=int, default=100)
+    ap.add_argument("--rounds", type=int, default=40, help="timing blocks of each implementation")
+    ap.add_argument("--timing-cycles", type=int, default=25, help="cycles per timing block")
     ap.add_argument("--no-timing", action="store_true")
     ap.add_argument("--timing-only", action="store_true", help="skip the checks")
     args = ap.parse_args()

@@ -13,21 +13,29 @@ from agent.constants import GRAVITY_MPS2
 GRAVITY_VEC_MPS2 = np.array([0.0, 0.0, -GRAVITY_MPS2])
 
 
+# quat_to_mat: entry k of the row-major matrix is c_k + 2 * (a_k + s_k b_k) with the products
+# a_k, b_k of these quaternion components (w, x, y, z = 0..3), c_k = 1 on the diagonal
+_QM_A = (np.array([2, 1, 1, 1, 1, 2, 1, 2, 1]), np.array([2, 2, 3, 2, 1, 3, 3, 3, 1]))  # yy xy xz xy xx yz xz yz xx
+_QM_B = (np.array([3, 0, 0, 0, 3, 0, 0, 0, 2]), np.array([3, 3, 2, 3, 3, 1, 2, 1, 2]))  # zz wz wy wz zz wx wy wx yy
+_QM_S = np.array([1.0, -1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 1.0, 1.0])
+_QM_DIAG = np.array([0, 4, 8])
+for _a in (*_QM_A, *_QM_B, _QM_S, _QM_DIAG):
+    _a.setflags(write=False)
+del _a
+
+
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """(N, 4) unit quaternions (w, x, y, z) -> (N, 3, 3) rotation matrices (world-from-body)."""
+    """(N, 4) unit quaternions (w, x, y, z) -> (N, 3, 3) rotation matrices (world-from-body).
+
+    ``R = [[1 - 2(yy + zz), 2(xy - wz), 2(xz + wy)], [2(xy + wz), 1 - 2(xx + zz), 2(yz - wx)],
+    [2(xz - wy), 2(yz + wx), 1 - 2(xx + yy)]]``, all nine entries at once (``a - b`` is
+    computed as ``a + (-1 * b)``, which is the same number)."""
     q = np.asarray(q, dtype=np.float64)
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    r = np.empty((q.shape[0], 3, 3))
-    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    r[:, 0, 1] = 2 * (x * y - w * z)
-    r[:, 0, 2] = 2 * (x * z + w * y)
-    r[:, 1, 0] = 2 * (x * y + w * z)
-    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    r[:, 1, 2] = 2 * (y * z - w * x)
-    r[:, 2, 0] = 2 * (x * z - w * y)
-    r[:, 2, 1] = 2 * (y * z + w * x)
-    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+    t = q[:, _QM_A[0]] * q[:, _QM_A[1]]
+    t += q[:, _QM_B[0]] * q[:, _QM_B[1]] * _QM_S
+    t *= 2
+    t[:, _QM_DIAG] = 1 - t[:, _QM_DIAG]
+    return t.reshape(-1, 3, 3)
 
 
 def yaw_quat(yaw_deg: float) -> np.ndarray:

@@ -35,6 +35,13 @@ def _load_vision() -> Any:
     return importlib.import_module("simulator.vision")
 
 
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``slice(a, a + n)`` if the index array ``idx`` is the range a, a+1, ..., else ``idx``."""
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
+
+
 def move_angle_from_facing_deg(facing_deg: float) -> float:
     """Server move/beam angle A for a robot facing ``facing_deg`` (0 = +x, ccw): A = facing - 90."""
     return facing_deg - 90.0
@@ -242,6 +249,9 @@ class World:
         self._ar3 = np.arange(3)
         # motor rows come first in efc, in equality-id order (fast path of _motor_substep)
         self._eq_row_flat = self._eq_to_flat[np.sort(self._eq_flat)]
+        # the same index arrays as slices where they are ranges (views instead of gathers)
+        self._eq_sel = _as_slice(self._eq_flat)
+        self._eq_row_sel = _as_slice(self._eq_row_flat)
         self._eq_all_on = False
         self._sat_applied = True
         h = self.config.timestep_s
@@ -267,8 +277,7 @@ class World:
         # like xfrc_applied (force from the linear, torque from the angular velocity)
         order = np.argsort(self._drag_b, kind="stable")
         db = self._drag_b[order]
-        contiguous = db.size > 0 and np.array_equal(db, np.arange(db[0], db[0] + db.size))
-        self._drag_rows: slice | np.ndarray = slice(int(db[0]), int(db[0]) + db.size) if contiguous else db
+        self._drag_rows = _as_slice(db)
         self._drag_rows_root = self._drag_root[order]
         self._drag_coef = np.concatenate([np.repeat(self._drag_lin[order], 3, 1), np.repeat(self._drag_ang[order], 3, 1)], 1)
         # explicit robot-floor pairs (independent worlds): keep pair friction = max(geom, floor)
@@ -458,7 +467,7 @@ class World:
         self._apply_drag()
         if self._pair_g is not None:
             gf = m.geom_friction[self._pair_g]
-            if not np.array_equal(gf, self._pair_f0):  # a trainer changed robot geom friction
+            if (gf != self._pair_f0).any():  # a trainer changed robot geom friction
                 self._pair_f0 = gf.copy()
                 mix = np.maximum(gf, m.geom_friction[self._floor_g])
                 m.pair_friction[:] = mix[:, [0, 0, 1, 2, 2]]
@@ -583,7 +592,7 @@ class World:
         ref = d.qpos[self._jq_flat] + cmd * h
         if self._motor_comp is not None:
             ref += self._motor_comp
-        m.eq_data[self._eq_flat, 0] = ref
+        m.eq_data[self._eq_sel, 0] = ref
         limit = np.maximum(budget, 0.0) * (1.0 / h)  # N*m allowed in this substep
         active = limit > 0.0
         all_active = bool(active.all())
@@ -602,12 +611,13 @@ class World:
         if all_active and d.nefc >= neq and d.efc_type[neq - 1] == self._efc_equality:
             # fast path: the motor rows are the first efc rows, in equality-id order
             f = d.efc_force[:neq]
-            over = np.abs(f) > limit[self._eq_row_flat]
-            if not over.any():
-                budget[self._eq_row_flat] -= np.abs(f) * h
+            f_abs = np.abs(f)
+            rows = self._eq_row_sel
+            if not (f_abs > limit[rows]).any():
+                budget[rows] -= f_abs * h
                 if self._motor_comp is not None:
                     # the soft row reaches aref - R*f: shift the next reference by R*f/k
-                    self._motor_comp[self._eq_row_flat] = d.efc_R[:neq] * f * self._motor_k_inv
+                    self._motor_comp[rows] = d.efc_R[:neq] * f * self._motor_k_inv
                 self._integrate(m, d)
                 return
         if self._motor_comp is not None:
