@@ -165,8 +165,9 @@ def _clip_lines(be: np.ndarray, see_b: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
     Returns the endpoints (K, 2, 3) with the crossings put in and which of them a
     crossing replaced (K, 2). Both endpoints and the four image edges are array axes;
-    the arithmetic per endpoint and edge is the server's term by term (bitwise the
-    former code, kept as the reference in ``benchmarks/check_vision_speed_exact.py``)."""
+    the arithmetic per endpoint and edge is the server's term by term (bitwise equal to
+    the former per-edge loop: checked against a frozen copy of it, commit 8e2933e's
+    ``benchmarks/check_vision_speed_exact.py``)."""
     f = FOCAL_LENGTH_M
     # an endpoint behind the plane y = f while the other one is not moves onto the plane
     y = be[:, :, 1]
