@@ -130,6 +130,24 @@ def test_stop_reward_is_pose_distance_decrease_plus_survival_and_success_after_2
         assert info["episode"]["l"] >= int(round(2.0 / 0.06))
 
 
+def test_stop_preludes_run_the_pure_sprint_until_the_hand_over():
+    """A prelude longer than the take-over delay (1 s) is not pulled towards the stop pose, also
+    for the robots the slots pointed at before the first hand-over (robot e of slot e)."""
+    start = _pose(0, SPRINT_START_POSE)
+    hold_start = _action_for_pose(start)
+
+    def hold_sprint(obs: np.ndarray) -> np.ndarray:  # stands still in the start pose
+        return np.tile(hold_start, (len(obs), 1))
+
+    env = StopEnv(0, 2, seed=3, cfg=StopConfig(run_min_s=2.4, run_max_s=2.4), sprint_policy=hold_sprint)
+    env.reset()
+    body = env.sim.body_idx
+    joints, start_body = env.sim.world.joint_deg()[:, body], start[body]
+    moved = np.abs(start_body - env.target_deg) > 20.0  # e.g. the stop pose lowers the arms
+    assert moved.sum() >= 2
+    np.testing.assert_allclose(joints[:, moved], np.broadcast_to(start_body[moved], (len(joints), int(moved.sum()))), atol=3.0)
+
+
 # ------------------------------------------------------------------------ training, export, resume
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory: pytest.TempPathFactory) -> Path:

@@ -527,8 +527,12 @@ class StopEnv(_BatchedTaskEnv):
             x[pre] = self.sprint_policy(self._all_obs()[pre])
         if slot_actions is not None:
             x[self.slot_robot] = slot_actions
+        # the take-over weight of robots in a stop episode; a slot's previous robot (or, before
+        # the first hand-over, robot e of slot e) may run a prelude while the slot waits for a
+        # due one: it must run the pure sprint
         w = np.zeros(m)
         w[self.slot_robot] = np.clip((self.robot_steps[self.slot_robot] - self.takeover_steps) / self.ramp_steps, 0.0, 1.0)
+        w[pre] = 0.0
         sim.step_policy(x, blend=(w, np.broadcast_to(self.target_deg, (m, self.target_deg.size))))
         self.robot_steps += 1
         # preludes that fell or ran too long unpicked start over
