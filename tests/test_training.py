@@ -26,6 +26,11 @@ def _action_for_pose(pose_deg: np.ndarray, robot_type: int = 0) -> np.ndarray:
     return 2.0 * (pose_deg[body] - lo) / (hi - lo) - 1.0
 
 
+def _standing_sprint(obs: np.ndarray) -> np.ndarray:
+    """A "sprint policy" that stands still in the sprint start pose."""
+    return np.tile(_action_for_pose(_pose(0, SPRINT_START_POSE)), (len(obs), 1))
+
+
 # ------------------------------------------------------------------------ environments
 def test_sprint_reward_is_torso_x_progress_and_holding_the_pose_does_not_fall():
     env = SprintEnv(0, 4, seed=1, cfg=SprintConfig(time_limit_s=3.0))
@@ -106,13 +111,7 @@ def test_config_values_are_checked():
 
 
 def test_stop_reward_is_pose_distance_decrease_plus_survival_and_success_after_2s():
-    start = _pose(0, SPRINT_START_POSE)
-    hold_start = _action_for_pose(start)
-
-    def hold_sprint(obs: np.ndarray) -> np.ndarray:  # stands still in the start pose
-        return np.tile(hold_start, (len(obs), 1))
-
-    env = StopEnv(0, 2, seed=3, cfg=StopConfig(run_min_s=0.1, run_max_s=0.2), sprint_policy=hold_sprint)
+    env = StopEnv(0, 2, seed=3, cfg=StopConfig(run_min_s=0.1, run_max_s=0.2), sprint_policy=_standing_sprint)
     env.reset()
     target = stop_pose_deg(0)
     act = np.tile(_action_for_pose(target), (2, 1))
@@ -133,16 +132,10 @@ def test_stop_reward_is_pose_distance_decrease_plus_survival_and_success_after_2
 def test_stop_preludes_run_the_pure_sprint_until_the_hand_over():
     """A prelude longer than the take-over delay (1 s) is not pulled towards the stop pose, also
     for the robots the slots pointed at before the first hand-over (robot e of slot e)."""
-    start = _pose(0, SPRINT_START_POSE)
-    hold_start = _action_for_pose(start)
-
-    def hold_sprint(obs: np.ndarray) -> np.ndarray:  # stands still in the start pose
-        return np.tile(hold_start, (len(obs), 1))
-
-    env = StopEnv(0, 2, seed=3, cfg=StopConfig(run_min_s=2.4, run_max_s=2.4), sprint_policy=hold_sprint)
+    env = StopEnv(0, 2, seed=3, cfg=StopConfig(run_min_s=2.4, run_max_s=2.4), sprint_policy=_standing_sprint)
     env.reset()
     body = env.sim.body_idx
-    joints, start_body = env.sim.world.joint_deg()[:, body], start[body]
+    joints, start_body = env.sim.world.joint_deg()[:, body], _pose(0, SPRINT_START_POSE)[body]
     moved = np.abs(start_body - env.target_deg) > 20.0  # e.g. the stop pose lowers the arms
     assert moved.sum() >= 2
     np.testing.assert_allclose(joints[:, moved], np.broadcast_to(start_body[moved], (len(joints), int(moved.sum()))), atol=3.0)
