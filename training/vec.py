@@ -180,7 +180,7 @@ class SubprocBatchedVecEnv(VecEnv):
             try:
                 r.send(("close", None))
                 r.recv()
-            except (BrokenPipeError, EOFError):
+            except (EOFError, OSError):  # the worker is gone already (e.g. a SIGTERM to the process group)
                 pass
         for p in self._procs:
             p.join(timeout=5)
