@@ -9,20 +9,28 @@ $PY benchmarks/run_replay_all.py                                   # fidelity vs
 $PY benchmarks/bench_heading.py                                    # world-model heading vs myorien
 $PY benchmarks/bench_parser.py > benchmarks/parser_results.txt     # parse/encode speed
 $PY benchmarks/bench_cycle.py > benchmarks/cycle_results.json      # control cycle, other core busy
-$PY benchmarks/bench_sim_repeat.py --runs 3 --robots 64 --seconds 10 --out benchmarks/sim_bench.json > /dev/null
+$PY benchmarks/bench_sim_repeat.py --runs 7 --robots 64 --seconds 10 --out benchmarks/sim_bench.json > /dev/null
 $PY benchmarks/bench_env.py --envs 32 128 --workers 2 --seconds 15 --json benchmarks/env_bench.json          # fresh policy
-$PY benchmarks/bench_env.py --envs 32 128 --workers 2 --seconds 15 --no-update --checkpoint runs/sprint_type0_gait \
+$PY benchmarks/bench_env.py --envs 32 128 --workers 2 --seconds 15 --no-update --checkpoint runs/sprint_type0_rand \
     --json benchmarks/env_bench_running.json                                                                  # a policy that runs
 $BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --workers 2 \
     --plots docs/img/eval --out benchmarks/eval_sprint_type0.json --no-progress > /dev/null
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --episodes-per-extent 20 --workers 2 --plots docs/img/eval --out benchmarks/eval_stop_type0.json \
     --no-progress > /dev/null
-$PY benchmarks/bench_randomization.py --model models/sprint_type0.onnx --episodes 100 \
+$BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
+    --extents 2.0,2.5,3.0,3.5,4.0 --episodes-per-extent 20 --workers 2 --out benchmarks/eval_stop_type0_long.json \
+    --no-progress > /dev/null                                                                     # past the paper's sweep
+$BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
+    --extents 4.0 --episodes-per-extent 100 --workers 2 --out benchmarks/eval_stop_type0_top.json \
+    --no-progress > /dev/null                                                                     # from top speed
+$PY benchmarks/bench_randomization.py --model models/sprint_type0.onnx --episodes 50 \
     --out benchmarks/randomization_type0.json > /dev/null                 # cost of each randomisation
 $PY benchmarks/eval_types.py --episodes 100 --stop-per-extent 10 > /dev/null          # every type's models
 $PY -m training.plots runs/sprint_type0 docs/img/sprint_type0_curve.png
 $PY -m training.plots runs/sprint_type0_v2 docs/img/sprint_type0_v2_curve.png
 $PY -m training.plots runs/sprint_type0_gait docs/img/sprint_type0_gait_curve.png
 $PY -m training.plots runs/stop_type0_pose docs/img/stop_type0_pose_curve.png
+$PY -m training.plots runs/sprint_type0_rand docs/img/sprint_type0_rand_curve.png
+$PY -m training.plots runs/stop_type0_rand docs/img/stop_type0_rand_curve.png
 echo done
