@@ -84,20 +84,3 @@ def foot_contact_sums(
     idx = (owner * 8)[:, None] + _AR8
     return np.bincount(idx.ravel(), cols.ravel(), n_owners * 8).reshape(n_owners, 8)
 
-
-def reduce_foot_contacts(
-    owner: np.ndarray,
-    n_owners: int,
-    force_w: np.ndarray,
-    pos_w: np.ndarray,
-    foot_pos_w: np.ndarray,
-    foot_rot: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sum contact forces per foot sensor (:func:`foot_contact_sums` split up).
-
-    Returns per owner: force sum in the foot frame (n_owners, 3), force-weighted sum of
-    contact points in the foot frame (n_owners, 3), sum of weights (n_owners,), and the
-    contact count (n_owners,). Weight = |force|.
-    """
-    acc = foot_contact_sums(owner, n_owners, force_w, pos_w, foot_pos_w, foot_rot)
-    return acc[:, 0:3], acc[:, 3:6], acc[:, 6], acc[:, 7]
