@@ -173,17 +173,25 @@ class PerceptionBatch:
         return int(self.time_s.shape[0])
 
     @classmethod
-    def zeros(cls, n: int, robot: RobotSpec) -> "PerceptionBatch":
+    def zeros(cls, n: int, robot: RobotSpec, **filled: np.ndarray) -> "PerceptionBatch":
+        """An empty batch (zeros / False, ``play_mode`` -1); the ``filled`` fields are taken
+        as given (not copied, not checked), so a producer that computes them allocates
+        only the others."""
         j, s, lm = len(robot.joint_names), len(robot.force_sensors), len(LANDMARK_NAMES)
         f8 = np.float64
-        return cls(
-            time_s=np.zeros(n, f8), game_time_s=np.zeros(n, f8), play_mode=np.full(n, -1, np.int16),
-            gyro_dps=np.zeros((n, 3), f8), acc_mps2=np.zeros((n, 3), f8), joint_deg=np.zeros((n, j), f8),
-            force_contact=np.zeros((n, s), bool), force_c_m=np.zeros((n, s, 3), f8), force_f_n=np.zeros((n, s, 3), f8),
-            vision=np.zeros(n, bool), landmark_seen=np.zeros((n, lm), bool), landmark_pol=np.zeros((n, lm, 3), f8),
-            ball_seen=np.zeros(n, bool), ball_pol=np.zeros((n, 3), f8),
-            line_count=np.zeros(n, np.int16), line_pol=np.zeros((n, MAX_LINES, 2, 3), f8),
-        )
+        empty: dict[str, tuple] = {  # field -> (shape, dtype)
+            "time_s": (n, f8), "game_time_s": (n, f8), "gyro_dps": ((n, 3), f8), "acc_mps2": ((n, 3), f8),
+            "joint_deg": ((n, j), f8), "force_contact": ((n, s), bool), "force_c_m": ((n, s, 3), f8),
+            "force_f_n": ((n, s, 3), f8), "vision": (n, bool), "landmark_seen": ((n, lm), bool),
+            "landmark_pol": ((n, lm, 3), f8), "ball_seen": (n, bool), "ball_pol": ((n, 3), f8),
+            "line_count": (n, np.int16), "line_pol": ((n, MAX_LINES, 2, 3), f8),
+        }
+        unknown = set(filled) - set(empty) - {"play_mode"}
+        if unknown:
+            raise TypeError(f"PerceptionBatch.zeros: unknown fields {sorted(unknown)}")
+        fields = {k: filled[k] if k in filled else np.zeros(*spec) for k, spec in empty.items()}
+        fields["play_mode"] = filled["play_mode"] if "play_mode" in filled else np.full(n, -1, np.int16)
+        return cls(**fields)
 
     @classmethod
     def from_perceptions(cls, perceptions: list[Perception], robot: RobotSpec) -> "PerceptionBatch":

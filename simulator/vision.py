@@ -231,7 +231,7 @@ def _lines(
     d = _norm_xyz(*xyz)
     h, v = _angles_xyz(*xyz)
     pol = np.stack([d, h, v], axis=-1).reshape(n, N_LINES, 2, 3)
-    ok_pt = ((d > MIN_DIST_M) & (np.abs(h) <= HALF_FOV_H_DEG) & (np.abs(v) <= HALF_FOV_V_DEG)).reshape(n, N_LINES, 2)
+    ok_pt = ((d > MIN_DIST_M) & _in_cone(h, v)).reshape(n, N_LINES, 2)
     valid = ok_pt[..., 0] & ok_pt[..., 1]
     idx = np.flatnonzero(~valid)
     if idx.size:

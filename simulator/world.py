@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from agent.constants import GRAVITY_MPS2
-from agent.perception import LANDMARK_NAMES, MAX_LINES, PerceptionBatch
+from agent.perception import PerceptionBatch
 from agent.robot import RobotSpec, nao
 from simulator.mjcf import build_mjcf
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, PhysicsConfig, config_hash
@@ -793,31 +793,21 @@ class World:
         the full vision result of the last vision cycle is kept in ``self.last_vision``.
         """
         n = self.n
-        game_time_s = np.empty(n)
-        game_time_s[:] = self.game_time_s
-        play_mode = np.empty(n, np.int16)
-        play_mode[:] = self.play_mode
         gyr = np.degrees(self.data.qvel[self._root_w3])
         if self.frozen.any():
             gyr[self.frozen] = 0.0
-        lm = len(LANDMARK_NAMES)
-        b = PerceptionBatch(  # the fields of PerceptionBatch.zeros(n, self.layout), filled
+        b = PerceptionBatch.zeros(  # the non-vision fields computed here, the vision ones empty
+            n,
+            self.layout,
             time_s=np.full(n, round(self.cycle * CYCLE_S, 2)),
-            game_time_s=game_time_s,
-            play_mode=play_mode,
+            game_time_s=np.array(self.game_time_s, np.float64),
+            play_mode=np.array(self.play_mode, np.int16),
             gyro_dps=np.round(gyr, 2),
             acc_mps2=np.round(self._acc, 2),
             joint_deg=np.round(self.joint_deg(), 2),
             force_contact=self._frp_on.copy(),
             force_c_m=np.round(self._frp_c, 2),
             force_f_n=np.round(self._frp_f, 2),
-            vision=np.zeros(n, bool),
-            landmark_seen=np.zeros((n, lm), bool),
-            landmark_pol=np.zeros((n, lm, 3)),
-            ball_seen=np.zeros(n, bool),
-            ball_pol=np.zeros((n, 3)),
-            line_count=np.zeros(n, np.int16),
-            line_pol=np.zeros((n, MAX_LINES, 2, 3)),
         )
         if self._vision_mod is not None:
             see = (self.vision_phase % VISION_INTERVAL) == 0
