@@ -1077,18 +1077,18 @@ class ParallelWorld:
         """``call`` with array results concatenated along the robot axis."""
         return np.concatenate(self.call(method, *args), axis=0)
 
-    def _route(self, method: str, i: int, *args):
+    def _route(self, method: str, i: int, *args: Any) -> Any:
         k, local = divmod(i, self.chunk)
         self._conns[k].send((method, (local, *args)))
         return self._recv(self._conns[k])
 
-    def place(self, i: int, *args: Any, **kw: Any) -> None:
-        """``World.place`` of robot ``i`` in its worker (keyword values are passed on in order)."""
-        self._route("place", i, *args, *kw.values())
+    def place(self, i: int, x: float, y: float, z: float, heading_deg: float, keep_joints: bool = True) -> None:
+        """``World.place`` of robot ``i`` in its worker."""
+        self._route("place", i, x, y, z, heading_deg, keep_joints)
 
-    def place_facing(self, i: int, *args: Any, **kw: Any) -> None:
-        """``World.place_facing`` of robot ``i`` in its worker (keyword values are passed on in order)."""
-        self._route("place_facing", i, *args, *kw.values())
+    def place_facing(self, i: int, x: float, y: float, z: float, facing_deg: float, keep_joints: bool = True) -> None:
+        """``World.place_facing`` of robot ``i`` in its worker."""
+        self._route("place_facing", i, x, y, z, facing_deg, keep_joints)
 
     def set_joint_pose(self, i: int, joint_deg: np.ndarray | dict[str, float]) -> None:
         """``World.set_joint_pose`` of robot ``i`` in its worker."""

@@ -254,6 +254,11 @@ def test_parallel_world_matches_world():
         assert np.array_equal(b.joint_deg[:2], p.joint_deg)
         assert np.array_equal(b.force_f_n[:2], p.force_f_n)
         assert b.joint_deg.shape == (4, len(jn))
+        # placement routed to the second worker, keyword arguments included
+        pw.place_facing(3, x=-2.0, y=1.5, z=0.4, facing_deg=30.0, keep_joints=False)
+        torso = pw.gather("torso_pos_m")
+        assert torso[3] == pytest.approx([-2.0, 1.5, 0.4])
+        assert torso[2] != pytest.approx([-2.0, 1.5, 0.4])
 
 
 def test_fallen_robots_under_policy_like_commands_stay_finite_and_local():

@@ -166,6 +166,4 @@ def clone_teacher(model: Any, teacher: Teacher, cfg: CloneConfig = CloneConfig()
     stats = fit_policy(model, obs_norm, data["act"].reshape(t * n, -1), ret, cfg, seed)
     episodes = int(data["done"].sum())
     stats.update(episodes=episodes, mean_step_reward=float(data["rew"].mean()))
-    # A fresh rollout buffer start: PPO resets the env on its first learn() call anyway.
-    model._last_obs = None
     return stats
