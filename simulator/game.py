@@ -388,7 +388,7 @@ class Game:
         vision cycle), and the robot's vision noise restarted as in a fresh
         ``World(seed=noise_seed)`` holding only this robot: calibration offset first, then
         the per-vision-cycle noise. (With several robots on the field the World draws their
-        noise from one shared stream: per-robot streams need a World change.)"""
+        noise from one shared stream, as the real server's ``salt::RandomEngine`` singleton does.)"""
         with self._placements_lock:
             self._placements.append(placement)
 
