@@ -284,3 +284,27 @@ def test_resume_with_ppo_overrides(trained_run: Path, tmp_path: Path):
                  "--resume", str(run), "--no-progress"]) == 0
     m = PPO.load(run / "checkpoint" / "model.zip", device="cpu")
     assert m.target_kl == 0.015 and read_state(run)["ppo"]["target_kl"] == 0.015
+
+
+def test_init_from_another_robot_types_run(trained_run: Path, tmp_path: Path):
+    """A type-1 run starts from the type-0 run's weights and statistics with its own step count;
+    a type with other observation sizes (type 4's toes) or another task is refused."""
+    from training.checkpoint import read_state
+    from training.cli import main
+
+    with (trained_run / "checkpoint" / "vecnormalize.pkl").open("rb") as f:
+        source_vn = pickle.load(f)
+    out = tmp_path / "type1"
+    rc = main(["sprint", "--robot-type", "1", "--init-from", str(trained_run), "--steps", "4096", "--envs", "16",
+               "--workers", "0", "--out", str(out), "--no-progress", "--seed", "3"])
+    assert rc == 0
+    st = read_state(out)
+    assert st["robot_type"] == 1 and st["steps"] == 4096 and st["seed"] == 3
+    assert st["init_from"]["robot_type"] == 0 and st["init_from"]["steps"] == read_state(trained_run)["steps"]
+    with (out / "checkpoint" / "vecnormalize.pkl").open("rb") as f:
+        vn = pickle.load(f)
+    assert vn.obs_rms.count == pytest.approx(source_vn.obs_rms.count + 16 + 4096)  # the source's statistics, continued
+    for bad in (["sprint", "--robot-type", "4"], ["stop", "--robot-type", "0", "--sprint-model", "models/sprint_type0.onnx"]):
+        assert main([*bad, "--init-from", str(trained_run), "--steps", "4096", "--envs", "16", "--workers", "0",
+                     "--out", str(tmp_path / "refused"), "--no-progress"]) == 2
+    assert not (tmp_path / "refused" / "checkpoint").exists()

@@ -4,6 +4,11 @@
     agent-train sprint --robot-type 0 --steps 200000000 --out runs/sprint_type0 --resume runs/sprint_type0
     agent-train stop --robot-type 0 --steps 40000000 --out runs/stop_type0 --sprint-model models/sprint_type0.onnx
     agent-train sprint --out runs/sprint_zp --zpredictor models/zpredictor_type0.json
+    agent-train stop --robot-type 1 --init-from runs/stop_type0_rand --sprint-model models/sprint_type1.onnx --out runs/stop_type1
+
+``--init-from`` starts a new run from another run's checkpoint (weights, observation
+statistics and configs; same task and observation/action sizes), e.g. a type-1 stop
+fine-tuned from type 0's: a transfer, not a resume (the step count and schedules restart).
 
 ``--zpredictor`` makes the envs' world model use that fitted torso-height predictor; the
 run records its file name, and ``agent-export`` names it in the policy metadata and copies
@@ -58,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--init-stop", choices=("hold", "slowdown"), default=None,
                    help="stop, new run: start from a scripted stop cloned into the policy: hold the target pose, "
                         "or slowdown = the sprint policy blended into the pose over 1 s (training.clone)")
+    p.add_argument("--init-from", type=Path, default=None,
+                   help="new run: start from this run's checkpoint (weights, normalisation, configs) -- e.g. another "
+                        "robot type's policy of the same task with the same observation and action sizes")
     p.add_argument("--clone-config", default=None, help="JSON overrides of training.clone.CloneConfig")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     return p
@@ -114,6 +122,32 @@ def _zpredictor_file(args: argparse.Namespace, state: dict[str, Any] | None) -> 
     return str(state.get("zpredictor_path", "")) if state else ""
 
 
+def _transfer_source(args: argparse.Namespace, robot_type: int) -> dict[str, Any] | None:
+    """The state of ``--init-from``'s run if a ``robot_type`` run of ``args.task`` can start from it; None (logged) if not."""
+    from training.checkpoint import read_state
+    from training.envs import run_info
+
+    try:
+        source = read_state(args.init_from)
+    except (OSError, ValueError, KeyError) as e:
+        log.error("--init-from %s: no readable checkpoint (%s)", args.init_from, e)
+        return None
+    if source["task"] != args.task:
+        log.error("--init-from %s is a %s run, not %s", args.init_from, source["task"], args.task)
+        return None
+    ours = run_info(args.task, robot_type, "")
+    if source.get("obs_dim") != ours["obs_dim"] or len(source.get("joint_order", [])) != len(ours["joint_order"]):
+        log.error("--init-from %s: its policy sees %s values and drives %d joints; robot type %d needs %d and %d",
+                  args.init_from, source.get("obs_dim"), len(source.get("joint_order", [])), robot_type,
+                  ours["obs_dim"], len(ours["joint_order"]))
+        return None
+    if args.task == "stop" and args.sprint_model is None and source["robot_type"] != robot_type:
+        log.error("--init-from %s ran type %d's sprint before its stops: give type %d's with --sprint-model",
+                  args.init_from, source["robot_type"], robot_type)
+        return None
+    return source
+
+
 def main(argv: list[str] | None = None) -> int:
     """``agent-train``: train (or resume) a run; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -133,8 +167,13 @@ def main(argv: list[str] | None = None) -> int:
     if state is not None and state["robot_type"] != robot_type:
         log.error("cannot resume a robot type %d run as type %d", state["robot_type"], robot_type)
         return 2
+    source = None
+    if args.init_from is not None:
+        source = _transfer_source(args, robot_type)
+        if source is None:
+            return 2
     try:
-        ppo_cfg, task_cfg, rand_cfg = _configs(args, state)
+        ppo_cfg, task_cfg, rand_cfg = _configs(args, state if state is not None else source)
     except (ValueError, TypeError) as e:  # bad --randomize / --task-config JSON or keys, no sprint model
         log.error("%s", e)
         return 2
@@ -145,6 +184,9 @@ def main(argv: list[str] | None = None) -> int:
     done_steps = int(state["steps"]) if state else 0
     wall_offset = float(state["wall_time_s"]) if state else 0.0
 
+    if source is not None and (state is not None or args.init_gait is not None or args.init_stop):
+        log.error("--init-from starts a new run (not with --resume, --init-gait or --init-stop)")
+        return 2
     if args.init_gait is not None and (state is not None or args.task != "sprint"):
         log.error("--init-gait starts a new sprint run (not with --resume or for %s)", args.task)
         return 2
@@ -176,6 +218,11 @@ def main(argv: list[str] | None = None) -> int:
     if state is not None:
         model = load_learner(checkpoint_dir(args.resume), venv, tb_dir, ppo_cfg)
         log.info("resumed %s at %d steps (%.0f s of training so far)", args.resume, model.num_timesteps, wall_offset)
+    elif source is not None:
+        model = load_learner(checkpoint_dir(args.init_from), venv, tb_dir, ppo_cfg)
+        model.num_timesteps = 0  # a new run: its own step count, and the schedules start again
+        model.set_random_seed(args.seed)
+        log.info("starting from %s (robot type %d, %d steps)", args.init_from, source["robot_type"], source["steps"])
     else:
         model = build_ppo(wrap_normalize(venv, ppo_cfg), ppo_cfg, args.seed, tb_dir)
     init: dict[str, Any] = {}
@@ -201,8 +248,11 @@ def main(argv: list[str] | None = None) -> int:
         wall_offset += time.time() - t0
         init = {"init_clone": {"teacher": name, "clone": to_dict(clone_cfg), **stats, "wall_s": round(time.time() - t0, 1)}}
         log.info("cloned the %s: %s", name, init["init_clone"])
+    elif source is not None:
+        init = {"init_from": {"run": str(args.init_from), "robot_type": source["robot_type"], "steps": int(source["steps"]),
+                              "wall_time_s": float(source.get("wall_time_s", 0.0)), "physics_hash": source.get("physics_hash", "")}}
     elif state is not None:
-        init = {k: state[k] for k in ("init_clone", "init_gait") if k in state}  # "init_gait": runs before the stop teacher
+        init = {k: state[k] for k in ("init_clone", "init_gait", "init_from") if k in state}  # "init_gait": runs before the stop teacher
     base_state = {
         "task": args.task,
         "robot_type": robot_type,
