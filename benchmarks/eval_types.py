@@ -23,11 +23,18 @@ from evaluation.policy import load_batch_policy
 HERE = Path(__file__).resolve().parent
 
 
-def _row(t: int, sprint: dict, stop: dict | None, meta: dict) -> dict:
+def _wall_h(meta: dict) -> float | None:
+    return round(meta["wall_time_s"] / 3600, 2) if meta.get("wall_time_s") is not None else None
+
+
+def _row(t: int, sprint: dict, stop: dict | None, meta: dict, stop_meta: dict | None) -> dict:
     return {
         "robot_type": t,
         "ppo_steps": meta.get("steps"),
-        "train_wall_h": round(meta.get("wall_time_s", 0.0) / 3600, 2) if meta.get("wall_time_s") is not None else None,
+        "train_wall_h": _wall_h(meta),
+        "stop_ppo_steps": stop_meta.get("steps") if stop_meta else None,
+        "stop_train_wall_h": _wall_h(stop_meta) if stop_meta else None,
+        "stop_init_from": (stop_meta.get("init_from") or {}).get("run") if stop_meta else None,
         "sprint_falls": sprint["falls"], "sprint_episodes": sprint["episodes"],
         "magma_speed_mps": sprint["magma_speed_mps"], "magma_falls": sprint["magma_falls"],
         "mean_distance_x_m": sprint["mean_distance_x_m"],
@@ -50,19 +57,23 @@ def main(argv: list[str] | None = None) -> int:
         if not sprint_m.is_file():
             continue
         sprint = evaluate_sprint(str(sprint_m), args.episodes, args.workers, progress=False)
-        stop = None
+        stop = stop_meta = None
         if stop_m.is_file():
+            stop_meta = load_batch_policy(stop_m, "stop").metadata.training
             stop = evaluate_stop(str(sprint_m), str(stop_m), parse_extents("0.42:1.80:0.06"), args.stop_per_extent,
                                  args.workers, progress=False)
-        rows.append(_row(t, sprint, stop, load_batch_policy(sprint_m, "sprint").metadata.training))
+        rows.append(_row(t, sprint, stop, load_batch_policy(sprint_m, "sprint").metadata.training, stop_meta))
         print(json.dumps(rows[-1]), flush=True)
     args.out.write_text(json.dumps(rows, indent=1))
-    md = ["| type | PPO steps | sprint falls | magma speed (m/s) | magma falls | mean 28 m-run distance (m) | stop falls |",
-          "|---|---|---|---|---|---|---|"]
+    md = ["| type | sprint PPO steps | sprint falls | magma speed (m/s) | magma falls | mean 28 m-run distance (m) | stop PPO steps | stop falls |",
+          "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         stop = f"{r['stop_falls']} / {r['stop_episodes']}" if r["stop_falls"] is not None else "–"
+        stop_steps = "–" if r["stop_ppo_steps"] is None else f"{r['stop_ppo_steps']}" + (
+            f" (from {r['stop_init_from']})" if r["stop_init_from"] else "")
         md.append(f"| {r['robot_type']} | {r['ppo_steps']} | {r['sprint_falls']} / {r['sprint_episodes']} | "
-                  f"{r['magma_speed_mps']:.2f} | {r['magma_falls']} / {r['sprint_episodes']} | {r['mean_distance_x_m']:.1f} | {stop} |")
+                  f"{r['magma_speed_mps']:.2f} | {r['magma_falls']} / {r['sprint_episodes']} | {r['mean_distance_x_m']:.1f} | "
+                  f"{stop_steps} | {stop} |")
     args.out.with_suffix(".md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     return 0

@@ -85,7 +85,7 @@ def build_metadata(state: dict[str, Any], obs_dim: int, act_dim: int, orientatio
         "task_config": state.get("task_config", {}),
         "randomization": state.get("randomization", {}),
     }
-    for key in ("init_clone", "init_gait"):  # the scripted teacher the run was cloned from (training.clone)
+    for key in ("init_clone", "init_gait", "init_from"):  # the teacher it was cloned from (training.clone), the run it started from
         if key in state:
             training[key] = state[key]
     bias = float(state.get("orientation_bias_deg", 0.0)) if orientation_bias_deg is None else float(orientation_bias_deg)
