@@ -308,3 +308,19 @@ def test_init_from_another_robot_types_run(trained_run: Path, tmp_path: Path):
         assert main([*bad, "--init-from", str(trained_run), "--steps", "4096", "--envs", "16", "--workers", "0",
                      "--out", str(tmp_path / "refused"), "--no-progress"]) == 2
     assert not (tmp_path / "refused" / "checkpoint").exists()
+
+
+def test_sigterm_interrupts_once_and_ignores_the_next():
+    """The final checkpoint after a SIGTERM must survive the second SIGTERM that `timeout` sends to the group."""
+    import signal
+
+    from training.cli import _interrupt_once
+
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, _interrupt_once)
+        with pytest.raises(KeyboardInterrupt):
+            _interrupt_once(signal.SIGTERM, None)
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -148,6 +148,15 @@ def _transfer_source(args: argparse.Namespace, robot_type: int) -> dict[str, Any
     return source
 
 
+def _interrupt_once(signum: int, frame: Any) -> None:
+    """SIGTERM handler: interrupt training (-> the final checkpoint) and ignore further SIGTERMs.
+
+    GNU ``timeout`` and job schedulers signal the process and then its whole group, so a second
+    SIGTERM arrives while the final checkpoint is being written; it must not abort that write."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """``agent-train``: train (or resume) a run; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -283,10 +292,7 @@ def main(argv: list[str] | None = None) -> int:
 
     cb = TrainingCallback(out / "progress.csv", save, ppo_cfg.total_steps, args.checkpoint_minutes * 60.0, wall_offset, progress_bar=not args.no_progress)
 
-    def on_term(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGTERM, _interrupt_once)
     remaining = ppo_cfg.total_steps - model.num_timesteps
     try:
         if remaining > 0:
