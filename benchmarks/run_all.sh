@@ -19,7 +19,7 @@ $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models
     --episodes-per-extent 20 --workers 2 --plots docs/img/eval --out benchmarks/eval_stop_type0.json \
     --no-progress > /dev/null
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
-    --extents 2.0,2.5,3.0,3.5,4.0 --episodes-per-extent 20 --workers 2 --out benchmarks/eval_stop_type0_long.json \
+    --extents 2.0,2.5,3.0,3.5,4.0,4.5,5.0 --episodes-per-extent 20 --workers 2 --out benchmarks/eval_stop_type0_long.json \
     --no-progress > /dev/null                                                                     # past the paper's sweep
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --extents 4.0 --episodes-per-extent 100 --workers 2 --out benchmarks/eval_stop_type0_top.json \
@@ -33,4 +33,5 @@ $PY -m training.plots runs/sprint_type0_gait docs/img/sprint_type0_gait_curve.pn
 $PY -m training.plots runs/stop_type0_pose docs/img/stop_type0_pose_curve.png
 $PY -m training.plots runs/sprint_type0_rand docs/img/sprint_type0_rand_curve.png
 $PY -m training.plots runs/stop_type0_rand docs/img/stop_type0_rand_curve.png
+$PY -m training.plots runs/stop_type4_pose docs/img/stop_type4_pose_curve.png
 echo done
