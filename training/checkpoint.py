@@ -29,6 +29,10 @@ log = logging.getLogger(__name__)
 
 CHECKPOINT_DIR = "checkpoint"
 STATE_FILE = "state.json"
+#: state.json keys saying how a run began -- the scripted teacher it was cloned from
+#: (training.clone; "init_gait" runs before a stop teacher) or the run it started from
+#: (--init-from); kept on resume and copied into the exported metadata.
+INIT_KEYS = ("init_clone", "init_gait", "init_from")
 
 
 def checkpoint_dir(path: Path) -> Path:

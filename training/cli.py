@@ -163,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
 
     from training.callbacks import TrainingCallback
-    from training.checkpoint import checkpoint_dir, read_state, write_checkpoint
+    from training.checkpoint import INIT_KEYS, checkpoint_dir, read_state, write_checkpoint
     from training.config import to_dict
     from training.envs import make_vec_env, run_info
     from training.ppo import build_ppo, load_learner, wrap_normalize
@@ -178,6 +178,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     source = None
     if args.init_from is not None:
+        if state is not None or args.init_gait is not None or args.init_stop:
+            log.error("--init-from starts a new run (not with --resume, --init-gait or --init-stop)")
+            return 2
         source = _transfer_source(args, robot_type)
         if source is None:
             return 2
@@ -193,9 +196,6 @@ def main(argv: list[str] | None = None) -> int:
     done_steps = int(state["steps"]) if state else 0
     wall_offset = float(state["wall_time_s"]) if state else 0.0
 
-    if source is not None and (state is not None or args.init_gait is not None or args.init_stop):
-        log.error("--init-from starts a new run (not with --resume, --init-gait or --init-stop)")
-        return 2
     if args.init_gait is not None and (state is not None or args.task != "sprint"):
         log.error("--init-gait starts a new sprint run (not with --resume or for %s)", args.task)
         return 2
@@ -261,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
         init = {"init_from": {"run": str(args.init_from), "robot_type": source["robot_type"], "steps": int(source["steps"]),
                               "wall_time_s": float(source.get("wall_time_s", 0.0)), "physics_hash": source.get("physics_hash", "")}}
     elif state is not None:
-        init = {k: state[k] for k in ("init_clone", "init_gait", "init_from") if k in state}  # "init_gait": runs before the stop teacher
+        init = {k: state[k] for k in INIT_KEYS if k in state}
     base_state = {
         "task": args.task,
         "robot_type": robot_type,

@@ -24,7 +24,7 @@ from torch import nn
 
 from agent.policy.metadata import PolicyMetadata
 from agent.policy.onnx_policy import INPUT_NAME, OUTPUT_NAME, store_metadata
-from training.checkpoint import checkpoint_dir, read_state
+from training.checkpoint import INIT_KEYS, checkpoint_dir, read_state
 from training.ppo import MODEL_FILE, VECNORM_FILE
 
 log = logging.getLogger(__name__)
@@ -85,7 +85,7 @@ def build_metadata(state: dict[str, Any], obs_dim: int, act_dim: int, orientatio
         "task_config": state.get("task_config", {}),
         "randomization": state.get("randomization", {}),
     }
-    for key in ("init_clone", "init_gait", "init_from"):  # the teacher it was cloned from (training.clone), the run it started from
+    for key in INIT_KEYS:
         if key in state:
             training[key] = state[key]
     bias = float(state.get("orientation_bias_deg", 0.0)) if orientation_bias_deg is None else float(orientation_bias_deg)
