@@ -324,3 +324,30 @@ def test_sigterm_interrupts_once_and_ignores_the_next():
         assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def test_action_std_reset_on_resume_is_applied_and_recorded(trained_run: Path, tmp_path: Path):
+    """--action-std sets every joint's std before the PPO updates of a resumed run, and the reset is
+    kept in state.json (and so in the export's metadata); a std outside (0, 1] is refused."""
+    import io
+    import zipfile
+
+    import torch
+
+    from training.checkpoint import read_state
+    from training.cli import main
+    from training.export import build_metadata
+
+    before = read_state(trained_run)["steps"]
+    out = tmp_path / "explore"
+    common = ["--steps", str(before + 4096), "--envs", "16", "--workers", "0", "--no-progress", "--resume", str(trained_run)]
+    assert main(["sprint", *common, "--out", str(out), "--action-std", "0.3"]) == 0
+    st = read_state(out)
+    assert st["action_std_resets"] == [{"at_steps": before, "action_std": 0.3}]
+    with zipfile.ZipFile(out / "checkpoint" / "model.zip") as z:
+        std = torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu")["log_std"].exp()
+    assert std.shape == (20,) and torch.allclose(std, torch.full((20,), 0.3), rtol=0.05)  # one update moves it a little
+    assert build_metadata(st, 80, 20).training["action_std_resets"] == st["action_std_resets"]
+    for bad in ("0", "1.5"):
+        assert main(["sprint", *common, "--out", str(tmp_path / "refused"), "--action-std", bad]) == 2
+    assert not (tmp_path / "refused").exists()

@@ -31,8 +31,9 @@ CHECKPOINT_DIR = "checkpoint"
 STATE_FILE = "state.json"
 #: state.json keys saying how a run began -- the scripted teacher it was cloned from
 #: (training.clone; "init_gait" runs before a stop teacher) or the run it started from
-#: (--init-from); kept on resume and copied into the exported metadata.
-INIT_KEYS = ("init_clone", "init_gait", "init_from")
+#: (--init-from) -- and the action-std resets along the way (--action-std); kept on resume
+#: and copied into the exported metadata.
+INIT_KEYS = ("init_clone", "init_gait", "init_from", "action_std_resets")
 
 
 def checkpoint_dir(path: Path) -> Path:

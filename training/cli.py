@@ -67,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="new run: start from this run's checkpoint (weights, normalisation, configs) -- e.g. another "
                         "robot type's policy of the same task with the same observation and action sizes")
     p.add_argument("--clone-config", default=None, help="JSON overrides of training.clone.CloneConfig")
+    p.add_argument("--action-std", type=float, default=None,
+                   help="set the policy's action std (x units, every joint) before training, e.g. to explore again "
+                        "on --resume once PPO has shrunk it; recorded in run.json")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     return p
 
@@ -166,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     from training.checkpoint import INIT_KEYS, checkpoint_dir, read_state, write_checkpoint
     from training.config import to_dict
     from training.envs import make_vec_env, run_info
-    from training.ppo import build_ppo, load_learner, wrap_normalize
+    from training.ppo import build_ppo, load_learner, set_action_std, wrap_normalize
 
     state = read_state(args.resume) if args.resume is not None else None
     if state is not None and state["task"] != args.task:
@@ -188,6 +191,9 @@ def main(argv: list[str] | None = None) -> int:
         ppo_cfg, task_cfg, rand_cfg = _configs(args, state if state is not None else source)
     except (ValueError, TypeError) as e:  # bad --randomize / --task-config JSON or keys, no sprint model
         log.error("%s", e)
+        return 2
+    if args.action_std is not None and not (0.0 < args.action_std <= 1.0):
+        log.error("--action-std must be in (0, 1], got %s", args.action_std)
         return 2
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -262,6 +268,10 @@ def main(argv: list[str] | None = None) -> int:
                               "wall_time_s": float(source.get("wall_time_s", 0.0)), "physics_hash": source.get("physics_hash", "")}}
     elif state is not None:
         init = {k: state[k] for k in INIT_KEYS if k in state}
+    if args.action_std is not None:
+        set_action_std(model, args.action_std)
+        init["action_std_resets"] = init.get("action_std_resets", []) + [
+            {"at_steps": int(model.num_timesteps), "action_std": args.action_std}]
     base_state = {
         "task": args.task,
         "robot_type": robot_type,

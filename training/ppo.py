@@ -9,6 +9,7 @@ running observation statistics (folded into the exported ONNX graph).
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -81,6 +82,12 @@ def save_learner(model: PPO, directory: Path) -> None:
 #: PPOConfig fields a resumed run may change (the rest are fixed by the saved networks).
 RESUMABLE_FIELDS = ("learning_rate", "linear_lr_schedule", "clip_range", "target_kl", "ent_coef", "vf_coef",
                     "max_grad_norm", "n_epochs", "batch_size", "n_steps", "gamma", "gae_lambda")
+
+
+def set_action_std(model: PPO, std: float) -> None:
+    """Set the Gaussian policy's action std (x units) of every action dimension to ``std``."""
+    with torch.no_grad():
+        model.policy.log_std.fill_(math.log(std))
 
 
 def load_learner(directory: Path, venv: VecEnv, tensorboard_dir: str | None, cfg: PPOConfig | None = None) -> PPO:
