@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 
 def _plt():
@@ -21,12 +24,8 @@ def _arr(v: list) -> np.ndarray:
     return np.array([np.nan if x is None else x for x in v], float)
 
 
-def plot_sprint(result: dict[str, Any], out_dir: Path) -> list[Path]:
-    """fig3_start_line_speed.png and (if a trace is present) fig4a_episode_speed.png."""
-    plt = _plt()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
+def _plot_fig3(plt: Any, result: dict[str, Any], path: Path) -> Path:
+    """Fig. 3: mean, min and max x-speed from each starting line to the finish."""
     f3 = result["fig3"]
     fig, ax = plt.subplots(figsize=(7, 4))
     line = np.asarray(f3["line_m"], float)
@@ -35,13 +34,25 @@ def plot_sprint(result: dict[str, Any], out_dir: Path) -> list[Path]:
     ax.plot(line, _arr(f3["max_mps"]), "r--")
     ax.set_xlabel("starting line (m from the start)")
     ax.set_ylabel("average x-speed to the end (m/s)")
-    ax.set_title(f"Fig. 3: {result.get('finished', 0)} of {result['episodes']} episodes")
+    ax.set_title(f"Fig. 3: {result['finished']} of {result['episodes']} episodes reached the finish")
     ax.grid(alpha=0.3)
     ax.legend()
-    p = out_dir / "fig3_start_line_speed.png"
-    fig.savefig(p, dpi=120, bbox_inches="tight")
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
-    paths.append(p)
+    return path
+
+
+def plot_sprint(result: dict[str, Any], out_dir: Path) -> list[Path]:
+    """fig3_start_line_speed.png (if an episode reached the finish) and, if a trace is present,
+    fig4a_episode_speed.png."""
+    plt = _plt()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    if result.get("finished", 0) > 0:
+        paths.append(_plot_fig3(plt, result, out_dir / "fig3_start_line_speed.png"))
+    else:  # Fig. 3 averages over the runs that reached x >= 14 m: nothing to draw
+        log.info("Fig. 3 not drawn: none of the %d episodes reached the finish", result["episodes"])
     tr = result.get("trace")
     if tr:
         fig, ax = plt.subplots(figsize=(7, 4))

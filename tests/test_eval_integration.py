@@ -72,7 +72,8 @@ def test_cli_sprint_and_stop_json_and_plots(models, tmp_path, capsys):
     for key in ("episodes", "falls", "magma_speed_mps", "magma_speed_sd_mps", "speed_28m_mps", "heading_dev_mean_deg",
                 "heading_dev_sd_deg", "flight_fraction", "fig3", "trace"):
         assert key in res
-    assert res["episodes"] == 2 and (tmp_path / "fig3_start_line_speed.png").is_file()
+    assert res["episodes"] == 2 and (tmp_path / "fig4a_episode_speed.png").is_file()
+    assert (tmp_path / "fig3_start_line_speed.png").is_file() == (res["finished"] > 0)  # Fig. 3 needs a finished run
     rc = main(["stop", "--sprint-model", str(models["hold"]), "--stop-model", str(models["stop"]), "--episodes-per-extent", "2",
                "--extents", "0.42,0.48", "--workers", "1", "--json", "--plots", str(tmp_path), "--no-progress"])
     assert rc == 0

@@ -113,3 +113,14 @@ def test_flight_fraction_and_stop_distance():
     assert m.stop_distance_m(xy) == pytest.approx(0.5)
     assert m.path_length_m(xy) == pytest.approx(0.7)
     assert m.mean_sd(np.array([1.0, 3.0, np.nan])) == (2.0, 1.0)
+
+
+def test_fig3_is_drawn_only_from_finished_runs(tmp_path):
+    from evaluation.plots import plot_sprint
+
+    line = [0.0, 0.5, 1.0]
+    res = {"episodes": 4, "finished": 2, "trace": {},
+           "fig3": {"line_m": line, "mean_mps": [2.0, 2.1, 2.2], "min_mps": [1.9, 2.0, 2.1], "max_mps": [2.1, 2.2, 2.3]}}
+    assert [p.name for p in plot_sprint(res, tmp_path / "a")] == ["fig3_start_line_speed.png"]
+    res = dict(res, finished=0, fig3={"line_m": line, "mean_mps": [None] * 3, "min_mps": [None] * 3, "max_mps": [None] * 3})
+    assert plot_sprint(res, tmp_path / "b") == [] and not (tmp_path / "b" / "fig3_start_line_speed.png").exists()
