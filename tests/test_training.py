@@ -288,7 +288,7 @@ def test_resume_with_ppo_overrides(trained_run: Path, tmp_path: Path):
 
 def test_init_from_another_robot_types_run(trained_run: Path, tmp_path: Path):
     """A type-1 run starts from the type-0 run's weights and statistics with its own step count;
-    a type with other observation sizes (type 4's toes) or another task is refused."""
+    another task is refused."""
     from training.checkpoint import read_state
     from training.cli import main
 
@@ -304,7 +304,7 @@ def test_init_from_another_robot_types_run(trained_run: Path, tmp_path: Path):
     with (out / "checkpoint" / "vecnormalize.pkl").open("rb") as f:
         vn = pickle.load(f)
     assert vn.obs_rms.count == pytest.approx(source_vn.obs_rms.count + 16 + 4096)  # the source's statistics, continued
-    for bad in (["sprint", "--robot-type", "4"], ["stop", "--robot-type", "0", "--sprint-model", "models/sprint_type0.onnx"]):
+    for bad in (["stop", "--robot-type", "0", "--sprint-model", "models/sprint_type0.onnx"],):
         assert main([*bad, "--init-from", str(trained_run), "--steps", "4096", "--envs", "16", "--workers", "0",
                      "--out", str(tmp_path / "refused"), "--no-progress"]) == 2
     assert not (tmp_path / "refused" / "checkpoint").exists()
@@ -351,3 +351,61 @@ def test_action_std_reset_on_resume_is_applied_and_recorded(trained_run: Path, t
     for bad in ("0", "1.5"):
         assert main(["sprint", *common, "--out", str(tmp_path / "refused"), "--action-std", bad]) == 2
     assert not (tmp_path / "refused").exists()
+
+
+def test_init_from_maps_a_type0_policy_onto_type4_by_name(trained_run: Path, tmp_path: Path):
+    """Type 4 (toes: 108 observations, 22 joints) starts from a type-0 policy: on real type-4
+    observations its 20 shared joints act exactly as the source does on the same named
+    observations, the toes target 0 deg, and agent-train records the mapping."""
+    import pickle
+
+    import torch
+    from stable_baselines3 import PPO
+
+    from agent.action import targets_from_action
+    from agent.observation import observation_layout
+    from agent.robot import nao
+    from training.checkpoint import read_state
+    from training.cli import main
+    from training.config import PPOConfig, RandomizationConfig, SprintConfig
+    from training.envs import make_vec_env
+    from training.ppo import build_ppo, wrap_normalize
+    from training.transfer import transfer_policy
+
+    cfg = PPOConfig(n_envs=16, n_steps=256, n_workers=0)
+    venv = make_vec_env("sprint", 4, 16, 0, 5, SprintConfig(), RandomizationConfig())
+    try:
+        model = build_ppo(wrap_normalize(venv, cfg), cfg, 0, None)
+        counts = transfer_policy(trained_run / "checkpoint", 0, model, 4)
+        assert counts == {"shared_obs": 80, "new_obs": 28, "shared_joints": 20, "new_joints": 2}
+        vn = model.get_vec_normalize_env()
+        vn.training = False  # keep the transferred statistics while stepping
+        vn.reset()
+        for _ in range(20):  # a few real steps, so the observations move
+            vn.step(np.zeros((16, 22), np.float32))
+        obs4 = vn.get_original_obs()
+    finally:
+        venv.close()
+    names4 = [n for n, _ in observation_layout(nao(4))]
+    obs0 = obs4[:, [names4.index(n) for n, _ in observation_layout(nao(0))]]
+    src = PPO.load(trained_run / "checkpoint" / "model.zip", device="cpu")
+    with (trained_run / "checkpoint" / "vecnormalize.pkl").open("rb") as f:
+        src_vn = pickle.load(f)
+
+    def mean_action(m: PPO, norm, obs: np.ndarray) -> np.ndarray:
+        x = np.clip((obs - norm.obs_rms.mean) / np.sqrt(norm.obs_rms.var + norm.epsilon), -norm.clip_obs, norm.clip_obs)
+        with torch.no_grad():
+            return m.policy.get_distribution(torch.as_tensor(x, dtype=torch.float32)).distribution.mean.numpy()
+
+    a0, a4 = mean_action(src, src_vn, obs0), mean_action(model, vn, obs4)
+    j4 = list(nao(4).body_joint_names)
+    shared = [j4.index(j) for j in nao(0).body_joint_names]
+    np.testing.assert_allclose(a4[:, shared], a0, atol=1e-5)
+    toes = [i for i in range(22) if i not in shared]
+    np.testing.assert_allclose(targets_from_action(a4, nao(4))[:, toes], 0.0, atol=1e-3)
+
+    out = tmp_path / "type4"
+    assert main(["sprint", "--robot-type", "4", "--init-from", str(trained_run), "--steps", "4096", "--envs", "16",
+                 "--workers", "0", "--out", str(out), "--no-progress"]) == 0
+    st = read_state(out)
+    assert st["robot_type"] == 4 and st["obs_dim"] == 108 and st["init_from"]["mapped_by_name"] == counts

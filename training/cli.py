@@ -7,8 +7,9 @@
     agent-train stop --robot-type 1 --init-from runs/stop_type0_rand --sprint-model models/sprint_type1.onnx --out runs/stop_type1
 
 ``--init-from`` starts a new run from another run's checkpoint (weights, observation
-statistics and configs; same task and observation/action sizes), e.g. a type-1 stop
-fine-tuned from type 0's: a transfer, not a resume (the step count and schedules restart).
+statistics and configs; same task), e.g. a type-1 stop fine-tuned from type 0's: a
+transfer, not a resume (the step count and schedules restart). A source with other
+observation/action sizes (type 0 -> type 4's toes) is mapped by name (``training.transfer``).
 
 ``--zpredictor`` makes the envs' world model use that fitted torso-height predictor; the
 run records its file name, and ``agent-export`` names it in the policy metadata and copies
@@ -65,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "or slowdown = the sprint policy blended into the pose over 1 s (training.clone)")
     p.add_argument("--init-from", type=Path, default=None,
                    help="new run: start from this run's checkpoint (weights, normalisation, configs) -- e.g. another "
-                        "robot type's policy of the same task with the same observation and action sizes")
+                        "robot type's policy of the same task (other observation/action layouts are mapped by name: "
+                        "training.transfer)")
     p.add_argument("--clone-config", default=None, help="JSON overrides of training.clone.CloneConfig")
     p.add_argument("--action-std", type=float, default=None,
                    help="set the policy's action std (x units, every joint) before training, e.g. to explore again "
@@ -139,11 +141,15 @@ def _transfer_source(args: argparse.Namespace, robot_type: int) -> dict[str, Any
         log.error("--init-from %s is a %s run, not %s", args.init_from, source["task"], args.task)
         return None
     ours = run_info(args.task, robot_type, "")
-    if source.get("obs_dim") != ours["obs_dim"] or len(source.get("joint_order", [])) != len(ours["joint_order"]):
-        log.error("--init-from %s: its policy sees %s values and drives %d joints; robot type %d needs %d and %d",
-                  args.init_from, source.get("obs_dim"), len(source.get("joint_order", [])), robot_type,
-                  ours["obs_dim"], len(ours["joint_order"]))
+    if source.get("obs_layout_version") != ours["obs_layout_version"]:
+        log.error("--init-from %s: observation layout v%s, this version needs v%s", args.init_from,
+                  source.get("obs_layout_version"), ours["obs_layout_version"])
         return None
+    if source.get("obs_dim") != ours["obs_dim"] or source.get("joint_order") != ours["joint_order"]:
+        log.info("--init-from %s: type %d's %s observations / %d joints mapped by name onto type %d's %d / %d "
+                 "(training.transfer)", args.init_from, source["robot_type"], source.get("obs_dim"),
+                 len(source.get("joint_order", [])), robot_type, ours["obs_dim"], len(ours["joint_order"]))
+        source = dict(source, mapped=True)
     if args.task == "stop" and args.sprint_model is None and source["robot_type"] != robot_type:
         log.error("--init-from %s ran type %d's sprint before its stops: give type %d's with --sprint-model",
                   args.init_from, source["robot_type"], robot_type)
@@ -233,6 +239,11 @@ def main(argv: list[str] | None = None) -> int:
     if state is not None:
         model = load_learner(checkpoint_dir(args.resume), venv, tb_dir, ppo_cfg)
         log.info("resumed %s at %d steps (%.0f s of training so far)", args.resume, model.num_timesteps, wall_offset)
+    elif source is not None and source.get("mapped"):
+        from training.transfer import transfer_policy
+
+        model = build_ppo(wrap_normalize(venv, ppo_cfg), ppo_cfg, args.seed, tb_dir)
+        source["mapped"] = transfer_policy(checkpoint_dir(args.init_from), source["robot_type"], model, robot_type)
     elif source is not None:
         model = load_learner(checkpoint_dir(args.init_from), venv, tb_dir, ppo_cfg)
         model.num_timesteps = 0  # a new run: its own step count, and the schedules start again
@@ -265,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
         log.info("cloned the %s: %s", name, init["init_clone"])
     elif source is not None:
         init = {"init_from": {"run": str(args.init_from), "robot_type": source["robot_type"], "steps": int(source["steps"]),
-                              "wall_time_s": float(source.get("wall_time_s", 0.0)), "physics_hash": source.get("physics_hash", "")}}
+                              "wall_time_s": float(source.get("wall_time_s", 0.0)), "physics_hash": source.get("physics_hash", ""),
+                              **({"mapped_by_name": source["mapped"]} if source.get("mapped") else {})}}
     elif state is not None:
         init = {k: state[k] for k in INIT_KEYS if k in state}
     if args.action_std is not None:
