@@ -409,3 +409,11 @@ def test_init_from_maps_a_type0_policy_onto_type4_by_name(trained_run: Path, tmp
                  "--workers", "0", "--out", str(out), "--no-progress"]) == 0
     st = read_state(out)
     assert st["robot_type"] == 4 and st["obs_dim"] == 108 and st["init_from"]["mapped_by_name"] == counts
+
+
+def test_training_curve_png_from_a_real_run(trained_run: Path, tmp_path: Path):
+    from training.plots import plot_progress, read_progress
+
+    assert read_progress(trained_run)["steps"][-1] == 4096
+    png = plot_progress(trained_run, tmp_path / "curve.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import logging
 import sys
 from pathlib import Path
@@ -31,10 +32,14 @@ def plot_progress(run_dir: Path, out_png: Path, title: str | None = None) -> Pat
     import matplotlib.pyplot as plt
 
     p = read_progress(run_dir)
+    run_json = Path(run_dir) / "run.json"
+    task = json.loads(run_json.read_text()).get("task", "sprint") if run_json.is_file() else "sprint"
+    reward = ("episode reward (pose-distance decrease + 1 per step survived)" if task == "stop"
+              else "episode reward (x progress m + shaping)")
     steps_m = [s / 1e6 for s in p["steps"]]
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
     panels = [
-        ("mean_reward", "episode reward (x progress m + shaping)"),
+        ("mean_reward", reward),
         ("speed_mps", "episode speed (m/s)"),
         ("episode_length", "episode length (policy steps of 60 ms)"),
         ("fall_rate", "share of episodes ending in a fall"),
