@@ -236,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     venv = make_vec_env(args.task, robot_type, ppo_cfg.n_envs, ppo_cfg.n_workers if (args.workers is None or args.workers > 0) else 0,
                         args.seed + done_steps, task_cfg, rand_cfg, zpredictor=zpredictor)
     tb_dir = str(out / "tb")
+    mapped: dict[str, int] | None = None  # training.transfer's counts when --init-from maps another layout
     if state is not None:
         model = load_learner(checkpoint_dir(args.resume), venv, tb_dir, ppo_cfg)
         log.info("resumed %s at %d steps (%.0f s of training so far)", args.resume, model.num_timesteps, wall_offset)
@@ -243,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         from training.transfer import transfer_policy
 
         model = build_ppo(wrap_normalize(venv, ppo_cfg), ppo_cfg, args.seed, tb_dir)
-        source["mapped"] = transfer_policy(checkpoint_dir(args.init_from), source["robot_type"], model, robot_type)
+        mapped = transfer_policy(checkpoint_dir(args.init_from), source["robot_type"], model, robot_type)
     elif source is not None:
         model = load_learner(checkpoint_dir(args.init_from), venv, tb_dir, ppo_cfg)
         model.num_timesteps = 0  # a new run: its own step count, and the schedules start again
@@ -277,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     elif source is not None:
         init = {"init_from": {"run": str(args.init_from), "robot_type": source["robot_type"], "steps": int(source["steps"]),
                               "wall_time_s": float(source.get("wall_time_s", 0.0)), "physics_hash": source.get("physics_hash", ""),
-                              **({"mapped_by_name": source["mapped"]} if source.get("mapped") else {})}}
+                              **({"mapped_by_name": mapped} if mapped else {})}}
     elif state is not None:
         init = {k: state[k] for k in INIT_KEYS if k in state}
     if args.action_std is not None:

@@ -66,32 +66,23 @@ def transfer_policy(checkpoint: Path, src_robot_type: int, model: PPO, dst_robot
     with zipfile.ZipFile(Path(checkpoint) / MODEL_FILE) as z:
         src = torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu")
     dst = model.policy.state_dict()
-    out: dict[str, torch.Tensor] = {}
-    for name, value in dst.items():
+    n_joints = dst["action_net.bias"].shape[0]
+    new_joints = np.setdiff1d(np.arange(n_joints), jnt_dst)
+    # Every tensor starts as the new joints' / new observations' value, then takes the source's shared entries.
+    bias = np.clip(action_from_targets(np.full((1, n_joints), new_joint_target_deg), dst_robot), -1.0, 1.0)[0]
+    out = {name: torch.zeros_like(value) for name, value in dst.items()}
+    out["action_net.bias"][new_joints] = torch.as_tensor(bias[new_joints], dtype=out["action_net.bias"].dtype)
+    out["log_std"].fill_(float(src["log_std"].mean()))
+    for name, value in out.items():
         s = src[name]
-        if s.shape == value.shape and name not in ("action_net.weight", "action_net.bias", "log_std") \
-                and not name.endswith(".0.weight"):
-            out[name] = s.clone()
-            continue
-        v = torch.zeros_like(value)
-        if name.endswith(".0.weight"):  # first layer: (hidden, obs)
-            v[:, obs_dst] = s[:, obs_src]
-        elif name == "action_net.weight":  # (joints, hidden)
-            v[jnt_dst] = s[jnt_src]
-        elif name in ("action_net.bias", "log_std"):
-            fill = float(s.mean()) if name == "log_std" else 0.0
-            v.fill_(fill)
-            v[jnt_dst] = s[jnt_src]
-            if name == "action_net.bias":
-                new = np.setdiff1d(np.arange(v.shape[0]), jnt_dst)
-                if new.size:
-                    target = np.zeros((1, v.shape[0]))
-                    target[0, new] = new_joint_target_deg
-                    x = np.clip(action_from_targets(target, dst_robot), -1.0, 1.0)[0]
-                    v[new] = torch.as_tensor(x[new], dtype=v.dtype)
+        if name.endswith(".0.weight"):  # first layers of actor and critic: (hidden, obs)
+            value[:, obs_dst] = s[:, obs_src]
+        elif name in ("action_net.weight", "action_net.bias", "log_std"):  # per joint
+            value[jnt_dst] = s[jnt_src]
+        elif s.shape == value.shape:  # hidden layers, the critic's head
+            value.copy_(s)
         else:
             raise ValueError(f"cannot map {name}: {tuple(s.shape)} -> {tuple(value.shape)}")
-        out[name] = v
     model.policy.load_state_dict(out)
 
     with (Path(checkpoint) / VECNORM_FILE).open("rb") as f:
@@ -105,6 +96,6 @@ def transfer_policy(checkpoint: Path, src_robot_type: int, model: PPO, dst_robot
     vn.obs_rms.mean, vn.obs_rms.var = mean, var
     vn.obs_rms.count = float(min(src_vn.obs_rms.count, stats_count))
     counts = {"shared_obs": int(obs_dst.size), "new_obs": int(len(mean) - obs_dst.size),
-              "shared_joints": int(jnt_dst.size), "new_joints": int(len(out["action_net.bias"]) - jnt_dst.size)}
+              "shared_joints": int(jnt_dst.size), "new_joints": int(new_joints.size)}
     log.info("mapped a type-%d policy onto type %d: %s", src_robot_type, dst_robot_type, counts)
     return counts
