@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +24,7 @@ from torch import nn
 from agent.policy.metadata import PolicyMetadata
 from agent.policy.onnx_policy import INPUT_NAME, OUTPUT_NAME, store_metadata
 from training.checkpoint import INIT_KEYS, checkpoint_dir, read_state
-from training.ppo import MODEL_FILE, VECNORM_FILE
+from training.ppo import MODEL_FILE, read_normalization
 
 log = logging.getLogger(__name__)
 
@@ -51,12 +50,8 @@ class DeterministicPolicy(nn.Module):
 
 def load_normalization(ckpt: Path) -> tuple[np.ndarray, np.ndarray, float, float]:
     """(mean, var, epsilon, clip_obs) of the checkpoint's VecNormalize (identity if absent)."""
-    path = ckpt / VECNORM_FILE
-    if not path.is_file():
-        return np.zeros(0), np.ones(0), 0.0, np.inf
-    with path.open("rb") as f:
-        vn = pickle.load(f)
-    if not vn.norm_obs:
+    vn = read_normalization(ckpt)
+    if vn is None or not vn.norm_obs:
         return np.zeros(0), np.ones(0), 0.0, np.inf
     return np.asarray(vn.obs_rms.mean), np.asarray(vn.obs_rms.var), float(vn.epsilon), float(vn.clip_obs)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import pickle
 from collections.abc import Callable
 from pathlib import Path
 
@@ -77,6 +78,16 @@ def save_learner(model: PPO, directory: Path) -> None:
     venv = model.get_env()
     if isinstance(venv, VecNormalize):
         venv.save(str(directory / VECNORM_FILE))
+
+
+def read_normalization(directory: Path) -> VecNormalize | None:
+    """The ``VecNormalize`` saved in a checkpoint directory (statistics only, no env attached),
+    or None when the run had none."""
+    path = Path(directory) / VECNORM_FILE
+    if not path.is_file():
+        return None
+    with path.open("rb") as f:
+        return pickle.load(f)
 
 
 #: PPOConfig fields a resumed run may change (the rest are fixed by the saved networks).

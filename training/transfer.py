@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import io
 import logging
-import pickle
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -58,7 +57,7 @@ def transfer_policy(checkpoint: Path, src_robot_type: int, model: PPO, dst_robot
     import torch
 
     from agent.action import action_from_targets
-    from training.ppo import MODEL_FILE, VECNORM_FILE
+    from training.ppo import MODEL_FILE, VECNORM_FILE, read_normalization
 
     src_robot, dst_robot = nao(src_robot_type), nao(dst_robot_type)
     obs_dst, obs_src = _index_map([n for n, _ in observation_layout(src_robot)], [n for n, _ in observation_layout(dst_robot)])
@@ -85,8 +84,9 @@ def transfer_policy(checkpoint: Path, src_robot_type: int, model: PPO, dst_robot
             raise ValueError(f"cannot map {name}: {tuple(s.shape)} -> {tuple(value.shape)}")
     model.policy.load_state_dict(out)
 
-    with (Path(checkpoint) / VECNORM_FILE).open("rb") as f:
-        src_vn = pickle.load(f)
+    src_vn = read_normalization(Path(checkpoint))
+    if src_vn is None:
+        raise ValueError(f"{checkpoint} has no observation statistics ({VECNORM_FILE})")
     vn = model.get_vec_normalize_env()
     if vn is None:
         raise ValueError("the destination learner has no VecNormalize")
