@@ -60,3 +60,27 @@ def test_gym_vector_env_view_follows_the_gymnasium_vector_api():
             break
     else:
         pytest.fail("no episode ended")
+
+
+def test_zpredictor_evaluate_measures_the_shipped_predictor_without_refitting(tmp_path: Path, capsys):
+    import json
+
+    from training import zpredictor as zp
+
+    models = Path(__file__).resolve().parents[1] / "models"
+    shipped = models / "zpredictor_type0.json"
+    before = shipped.read_bytes()
+    assert zp.main(["--evaluate", str(shipped), "--sprint-model", str(models / "sprint_type0.onnx"),
+                    "--robots", "6", "--cycles", "400"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert shipped.read_bytes() == before  # measured, not refitted
+    learned, legkin = out["test_mae"]["learned"], out["test_mae"]["leg_kinematics"]
+    assert out["test_samples"] == learned["all"]["n"] > 200
+    assert learned["running"]["n"] > 0 and learned["flight"]["n"] > 0
+    assert sum(learned[p]["n"] for p in zp.PHASES) == learned["all"]["n"] == legkin["all"]["n"]
+    assert 0.0 < learned["all"]["mae_m"] < 0.011 and 0.0 < legkin["all"]["mae_m"] < 0.011
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "other"}')
+    assert zp.main(["--evaluate", str(bad), "--robots", "2", "--cycles", "30"]) == 2
+    with pytest.raises(SystemExit):  # neither --out nor --evaluate
+        zp.main(["--robots", "2"])

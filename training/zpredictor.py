@@ -29,6 +29,8 @@ CLI::
 
     python -m training.zpredictor --robot-type 0 --out models/zpredictor_type0.json \\
         [--sprint-model models/sprint_type0.onnx] [--cycles 1500] [--robots 32]
+    # a saved predictor on the held-out rollouts of another (e.g. a newer) sprint, no fit:
+    python -m training.zpredictor --evaluate models/zpredictor_type0.json --sprint-model NEW.onnx
 """
 
 from __future__ import annotations
@@ -307,28 +309,49 @@ def mae_by_phase(pred: np.ndarray, data: ZData) -> dict[str, Any]:
     return out
 
 
+def held_out_report(model: LinearZPredictor, test: ZData) -> dict[str, Any]:
+    """Per-phase MAE of ``model`` and of the bare leg kinematics it refines, on ``test``."""
+    li = test.names.index("legkin")
+    return {"learned": mae_by_phase(model.intercept + feature_matrix(model.features, test.names, test.base) @ model.coef, test),
+            "leg_kinematics": mae_by_phase(test.base[:, li], test)}
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Collect data, fit and save the linear torso-height predictor; returns the exit status."""
+    """Collect data, fit and save the linear torso-height predictor (or, with ``--evaluate``,
+    only measure a saved one on fresh held-out rollouts); returns the exit status."""
     p = argparse.ArgumentParser(prog="python -m training.zpredictor", description="Fit the paper's linear torso-height predictor.")
     p.add_argument("--robot-type", type=int, default=0)
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=Path, default=None, help="where to save the fit (required unless --evaluate)")
+    p.add_argument("--evaluate", type=Path, default=None, metavar="PREDICTOR",
+                   help="do not fit: print the held-out MAE of this saved predictor as JSON")
     p.add_argument("--sprint-model", type=Path, default=None, help="ONNX sprint policy for running samples")
     p.add_argument("--robots", type=int, default=32)
     p.add_argument("--cycles", type=int, default=1500, help="server cycles per robot (training set; the test set is half)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-features", type=int, default=80)
     args = p.parse_args(argv)
+    if (args.out is None) == (args.evaluate is None):
+        p.error("give exactly one of --out (fit and save) and --evaluate (measure a saved predictor)")
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    from agent.worldmodel.zpredictor import ZPredictorFileError
     from training.envs import OnnxBatchPolicy, install_mujoco_warning_counter
 
     install_mujoco_warning_counter()
     policy = OnnxBatchPolicy(str(args.sprint_model)) if args.sprint_model else None
+    if args.evaluate is not None:
+        try:
+            saved = LinearZPredictor.load(args.evaluate, nao(args.robot_type))
+        except ZPredictorFileError as e:
+            log.error("%s", e)
+            return 2
+        test = collect(args.robot_type, args.robots, args.cycles // 2, args.seed + 1, policy)  # as the fit's held-out set
+        print(json.dumps({"predictor": str(args.evaluate), "sprint_model": str(args.sprint_model or ""),
+                          "test_samples": int(test.z_m.size), "test_mae": held_out_report(saved, test)}, indent=1))
+        return 0
     train = collect(args.robot_type, args.robots, args.cycles, args.seed, policy)
     test = collect(args.robot_type, args.robots, args.cycles // 2, args.seed + 1, policy)  # held-out rollouts
     model = fit(train, max_features=args.max_features)
-    li = train.names.index("legkin")
-    report = {"learned": mae_by_phase(model.intercept + feature_matrix(model.features, test.names, test.base) @ model.coef, test),
-              "leg_kinematics": mae_by_phase(test.base[:, li], test)}
+    report = held_out_report(model, test)
     model.meta.update({"test_mae": report, "train_samples": int(train.z_m.size), "test_samples": int(test.z_m.size),
                        "sprint_model": str(args.sprint_model or "")})
     model.save(args.out)
