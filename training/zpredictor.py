@@ -338,18 +338,19 @@ def main(argv: list[str] | None = None) -> int:
 
     install_mujoco_warning_counter()
     policy = OnnxBatchPolicy(str(args.sprint_model)) if args.sprint_model else None
+    saved = None
     if args.evaluate is not None:
         try:
             saved = LinearZPredictor.load(args.evaluate, nao(args.robot_type))
         except ZPredictorFileError as e:
             log.error("%s", e)
             return 2
-        test = collect(args.robot_type, args.robots, args.cycles // 2, args.seed + 1, policy)  # as the fit's held-out set
+    test = collect(args.robot_type, args.robots, args.cycles // 2, args.seed + 1, policy)  # held-out rollouts
+    if saved is not None:
         print(json.dumps({"predictor": str(args.evaluate), "sprint_model": str(args.sprint_model or ""),
                           "test_samples": int(test.z_m.size), "test_mae": held_out_report(saved, test)}, indent=1))
         return 0
     train = collect(args.robot_type, args.robots, args.cycles, args.seed, policy)
-    test = collect(args.robot_type, args.robots, args.cycles // 2, args.seed + 1, policy)  # held-out rollouts
     model = fit(train, max_features=args.max_features)
     report = held_out_report(model, test)
     model.meta.update({"test_mae": report, "train_samples": int(train.z_m.size), "test_samples": int(test.z_m.size),
