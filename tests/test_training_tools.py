@@ -24,7 +24,7 @@ def test_zpredictor_fit_save_load_predicts_like_the_fit(tmp_path: Path):
     model.save(path)
     loaded = zp.LinearZPredictor.load(path)
     assert isinstance(loaded, ZPredictor)
-    pred = loaded.intercept + zp.feature_matrix(loaded.features, data.names, data.base) @ loaded.coef
+    pred = loaded.predict_from_base(data.names, data.base)
     legkin = data.base[:, data.names.index("legkin")]
     # on its training data the fit is at least as good as leg kinematics alone (up to IRLS)
     assert np.abs(pred - data.z_m).mean() <= np.abs(legkin - data.z_m).mean() + 1e-3

@@ -46,7 +46,7 @@ import numpy as np
 
 from agent.robot import RobotSpec, nao
 from agent.worldmodel import LegKinematicsZ, ZFeatures
-from agent.worldmodel.zpredictor import LINEAR_FORMAT, LinearZPredictor, base_variables, feature_matrix
+from agent.worldmodel.zpredictor import LINEAR_FORMAT, LinearZPredictor, ZPredictorFileError, base_variables, feature_matrix
 
 __all__ = ["FORMAT", "LinearZPredictor", "ZData", "base_variables", "candidates", "collect", "feature_matrix", "fit",
            "least_absolute", "mae_by_phase", "main", "stepwise_aic"]
@@ -312,7 +312,7 @@ def mae_by_phase(pred: np.ndarray, data: ZData) -> dict[str, Any]:
 def held_out_report(model: LinearZPredictor, test: ZData) -> dict[str, Any]:
     """Per-phase MAE of ``model`` and of the bare leg kinematics it refines, on ``test``."""
     li = test.names.index("legkin")
-    return {"learned": mae_by_phase(model.intercept + feature_matrix(model.features, test.names, test.base) @ model.coef, test),
+    return {"learned": mae_by_phase(model.predict_from_base(test.names, test.base), test),
             "leg_kinematics": mae_by_phase(test.base[:, li], test)}
 
 
@@ -333,7 +333,6 @@ def main(argv: list[str] | None = None) -> int:
     if (args.out is None) == (args.evaluate is None):
         p.error("give exactly one of --out (fit and save) and --evaluate (measure a saved predictor)")
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    from agent.worldmodel.zpredictor import ZPredictorFileError
     from training.envs import OnnxBatchPolicy, install_mujoco_warning_counter
 
     install_mujoco_warning_counter()

@@ -141,7 +141,10 @@ class LinearZPredictor:
             raise ValueError(f"{len(self.features)} features but {self.coef.shape} coefficients")
 
     def predict(self, features: ZFeatures) -> np.ndarray:
-        names, base = base_variables(self.robot, features, self._legkin)
+        return self.predict_from_base(*base_variables(self.robot, features, self._legkin))
+
+    def predict_from_base(self, names: list[str], base: np.ndarray) -> np.ndarray:
+        """z (m) from already computed base variables (``base_variables``' names and (N, V) matrix)."""
         return self.intercept + feature_matrix(self.features, names, base) @ self.coef
 
     def to_json(self) -> dict[str, Any]:
