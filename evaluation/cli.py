@@ -91,10 +91,12 @@ def _brief(result: dict[str, Any], cmd: str) -> str:
                 "heading_dev_sd_deg", "flight_fraction", "wall_time_s")
         return "\n".join(f"{k:>22}: {result.get(k)}" for k in keys)
     lines = [f"episodes {result['episodes']}  falls {result['falls']}  successes {result['successes']}",
-             "extent_s  max_speed_mps  stop_distance_m  rotation_deg  falls"]
+             "extent_s  max_speed_mps  stop_distance_m  rotation_deg  falls (after s, side)"]
     for r in result["extents"]:
+        sides = ", ".join(f"{n} {k}" for k, n in r.get("fall_sides", {}).items())
+        times = " ".join(f"{t:.2f}" for t in r.get("fall_times_s", []))
         lines.append(f"{r['extent_s']:8.2f}  {_g(r['max_speed_mps']):>13}  {_g(r['stop_distance_m']):>15}  "
-                     f"{_g(r['rotation_deg']):>12}  {r['falls']}")
+                     f"{_g(r['rotation_deg']):>12}  {r['falls']}" + (f" ({times}; {sides})" if times else ""))
     return "\n".join(lines)
 
 

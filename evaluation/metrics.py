@@ -204,6 +204,38 @@ def max_speed_mps(t_s: np.ndarray, x_m: np.ndarray, window_steps: int = INSTANT_
     return float(np.nanmax(v)) if np.isfinite(v).any() else float("nan")
 
 
+#: Fall direction window: the torso's travel over the last 0.3 s before the fall.
+FALL_DIRECTION_WINDOW_S = 0.3
+
+
+def fall_direction_deg(xy_m: np.ndarray, yaw_deg: np.ndarray, window_steps: int) -> float:
+    """Where a robot fell, relative to where its torso faced (deg, 0 = forward, +90 = to its left).
+
+    The direction of the torso centre's ground travel over the last ``window_steps``
+    samples of ``xy_m`` (ending at the fall), minus the heading at the last sample; NaN if
+    it did not move. A torso tipping over moves the way it falls.
+    """
+    p = np.asarray(xy_m, float)[:, :2]
+    if len(p) < 2:
+        return float("nan")
+    d = p[-1] - p[max(0, len(p) - 1 - window_steps)]
+    if np.hypot(*d) < 1e-6:
+        return float("nan")
+    return float(wrap_deg(np.degrees(np.arctan2(d[1], d[0])) - float(np.asarray(yaw_deg)[-1])))
+
+
+def fall_side(direction_deg: float) -> str:
+    """``fall_direction_deg`` in quarters: "forward" (within 45 deg), "left", "backward", "right"; "" if NaN."""
+    if not np.isfinite(direction_deg):
+        return ""
+    a = float(wrap_deg(direction_deg))
+    if abs(a) <= 45.0:
+        return "forward"
+    if abs(a) >= 135.0:
+        return "backward"
+    return "left" if a > 0 else "right"
+
+
 def mean_sd(values: np.ndarray) -> tuple[float, float]:
     """(mean, population SD) of the finite values; (NaN, NaN) if none."""
     v = np.asarray(values, float)

@@ -62,6 +62,9 @@ def stop_episode_metrics(ep: Any) -> dict[str, Any]:
     run_t, run_x = t[: h + 1], x[: h + 1]
     stop = slice(h, None)
     has_stop = ep.t_s.size - h > 1
+    fell_in_stop = bool(ep.fell) and has_stop
+    direction = (M.fall_direction_deg(ep.xyz_m[stop, :2], ep.yaw_deg[stop], _window_steps(t, M.FALL_DIRECTION_WINDOW_S))
+                 if fell_in_stop else float("nan"))
     return {
         "fell": bool(ep.fell),
         "success": bool(ep.success),
@@ -72,6 +75,9 @@ def stop_episode_metrics(ep: Any) -> dict[str, Any]:
         "stop_path_m": M.path_length_m(ep.xyz_m[stop, :2]) if has_stop else float("nan"),
         "rotation_deg": M.absolute_rotation_deg(ep.yaw_deg[stop]) if has_stop else float("nan"),
         "stop_time_s": float(t[-1] - t[h]) if has_stop else 0.0,
+        # falls after the hand-over (the episode ends at the fall): when, and which way
+        "fall_after_handover_s": float(t[-1] - t[h]) if fell_in_stop else float("nan"),
+        "fall_side": M.fall_side(direction),
     }
 
 
@@ -130,6 +136,11 @@ def stop_extent_summary(extent_s: float, eps: list[dict[str, Any]]) -> dict[str,
     row: dict[str, Any] = {"extent_s": round(float(extent_s), 4), "episodes": len(eps),
                            "falls": int(sum(e["fell"] for e in eps)), "successes": int(sum(e["success"] for e in eps)),
                            "early_handovers": int(sum(e.get("early_handover", False) for e in eps))}
+    # the falls after the hand-over: times (s, sorted) and sides (forward/left/backward/right)
+    row["fall_times_s"] = sorted(round(float(e["fall_after_handover_s"]), 2) for e in eps
+                                 if np.isfinite(e.get("fall_after_handover_s", float("nan"))))
+    sides = [e.get("fall_side", "") for e in eps if e.get("fall_side", "")]
+    row["fall_sides"] = {k: sides.count(k) for k in ("forward", "left", "backward", "right") if k in sides}
     for key in ("max_speed_mps", "stop_distance_m", "rotation_deg", "stop_path_m", "stop_time_s"):
         s = _stats([e[key] for e in eps])
         row[key] = s["mean"]

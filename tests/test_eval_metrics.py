@@ -124,3 +124,37 @@ def test_fig3_is_drawn_only_from_finished_runs(tmp_path):
     assert [p.name for p in plot_sprint(res, tmp_path / "a")] == ["fig3_start_line_speed.png"]
     res = dict(res, finished=0, fig3={"line_m": line, "mean_mps": [None] * 3, "min_mps": [None] * 3, "max_mps": [None] * 3})
     assert plot_sprint(res, tmp_path / "b") == [] and not (tmp_path / "b" / "fig3_start_line_speed.png").exists()
+
+
+def test_fall_direction_is_relative_to_the_torso_heading():
+    # facing +y (yaw 90), the torso moves +y then tips on: a forward fall
+    xy = np.array([[0.0, 0.0], [0.0, 0.1], [0.0, 0.3]])
+    assert m.fall_direction_deg(xy, np.full(3, 90.0), 2) == pytest.approx(0.0)
+    assert m.fall_side(m.fall_direction_deg(xy, np.full(3, 90.0), 2)) == "forward"
+    # facing +x, moving -x: backward; moving +y: to its left; -y: to its right
+    assert m.fall_side(m.fall_direction_deg(np.array([[0.0, 0.0], [-0.2, 0.0]]), np.zeros(2), 5)) == "backward"
+    assert m.fall_direction_deg(np.array([[0.0, 0.0], [0.0, 0.2]]), np.zeros(2), 1) == pytest.approx(90.0)
+    assert m.fall_side(-100.0) == "right" and m.fall_side(44.0) == "forward" and m.fall_side(190.0) == "backward"
+    # only the last window counts: a run forward, then a fall to the left
+    xy = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 0.3]])
+    assert m.fall_side(m.fall_direction_deg(xy, np.zeros(4), 1)) == "left"
+    assert np.isnan(m.fall_direction_deg(np.zeros((3, 2)), np.zeros(3), 2)) and m.fall_side(float("nan")) == ""
+
+
+def test_stop_summary_counts_falls_after_the_hand_over_with_time_and_side():
+    from types import SimpleNamespace
+
+    from evaluation import summary as s
+
+    t = np.arange(101) * DT
+    x = np.minimum(t, 1.0)  # runs 1 m/s for 1 s (hand-over at sample 50), then moves on 0.3 m and falls
+    x[50:] = 0.5 + np.linspace(0.0, 0.3, 51)
+    xyz = np.stack([x, np.zeros_like(x), np.full_like(x, 0.3)], axis=1)
+    fell = SimpleNamespace(t_s=t, xyz_m=xyz, up_z=np.ones_like(t), yaw_deg=np.zeros_like(t), feet_contact=np.ones((t.size, 2), bool),
+                           fell=True, end_reason="fall", handover=50, success=False)
+    stood = SimpleNamespace(**dict(vars(fell), fell=False, end_reason="success", success=True))
+    e = s.stop_episode_metrics(fell)
+    assert e["fall_after_handover_s"] == pytest.approx(1.0) and e["fall_side"] == "forward"
+    assert np.isnan(s.stop_episode_metrics(stood)["fall_after_handover_s"])
+    row = s.stop_extent_summary(1.0, [e, s.stop_episode_metrics(stood)])
+    assert row["falls"] == 1 and row["fall_times_s"] == [1.0] and row["fall_sides"] == {"forward": 1}
