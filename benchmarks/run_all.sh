@@ -35,4 +35,6 @@ $PY -m training.plots runs/sprint_type0_rand docs/img/sprint_type0_rand_curve.pn
 $PY -m training.plots runs/stop_type0_rand docs/img/stop_type0_rand_curve.png
 $PY -m training.plots runs/stop_type4_pose docs/img/stop_type4_pose_curve.png
 $PY -m training.plots runs/stop_type4_from0 docs/img/stop_type4_from0_curve.png
+$PY -m training.plots runs/sprint_type0_explore docs/img/sprint_type0_explore_curve.png
+$PY -m training.plots runs/stop_type0_fast docs/img/stop_type0_fast_curve.png
 echo done
