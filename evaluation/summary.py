@@ -63,6 +63,7 @@ def stop_episode_metrics(ep: Any) -> dict[str, Any]:
     stop = slice(h, None)
     has_stop = ep.t_s.size - h > 1
     fell_in_stop = bool(ep.fell) and has_stop
+    stop_time_s = float(t[-1] - t[h]) if has_stop else 0.0
     direction = (M.fall_direction_deg(ep.xyz_m[stop, :2], ep.yaw_deg[stop], _window_steps(t, M.FALL_DIRECTION_WINDOW_S))
                  if fell_in_stop else float("nan"))
     return {
@@ -74,9 +75,9 @@ def stop_episode_metrics(ep: Any) -> dict[str, Any]:
         "stop_distance_m": M.stop_distance_m(ep.xyz_m[stop, :2]) if has_stop else float("nan"),
         "stop_path_m": M.path_length_m(ep.xyz_m[stop, :2]) if has_stop else float("nan"),
         "rotation_deg": M.absolute_rotation_deg(ep.yaw_deg[stop]) if has_stop else float("nan"),
-        "stop_time_s": float(t[-1] - t[h]) if has_stop else 0.0,
+        "stop_time_s": stop_time_s,
         # falls after the hand-over (the episode ends at the fall): when, and which way
-        "fall_after_handover_s": float(t[-1] - t[h]) if fell_in_stop else float("nan"),
+        "fall_after_handover_s": stop_time_s if fell_in_stop else float("nan"),
         "fall_side": M.fall_side(direction),
     }
 
