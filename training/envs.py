@@ -92,6 +92,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
 from agent.robot import nao
@@ -633,6 +634,7 @@ def run_info(task: str, robot_type: int, zpredictor: str = "") -> dict[str, Any]
         "k": float(DEFAULT_K),
         "action_period_cycles": CONTROL_PERIOD_CYCLES,
         "physics_hash": config_hash(DEFAULT_PHYSICS),
+        "mujoco_version": mujoco.__version__,
         "zpredictor": Path(zpredictor).name if zpredictor else "",
         "zpredictor_path": str(Path(zpredictor).resolve()) if zpredictor else "",
         "orientation_bias_deg": 0.0,
