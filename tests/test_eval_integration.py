@@ -73,12 +73,16 @@ def test_cli_sprint_and_stop_json_and_plots(models, tmp_path, capsys):
                 "heading_dev_sd_deg", "flight_fraction", "fig3", "trace"):
         assert key in res
     assert res["episodes"] == 2 and (tmp_path / "fig4a_episode_speed.png").is_file()
+    import mujoco
+
+    assert res["mujoco"] == mujoco.__version__  # results differ between engine versions: record which one
     assert (tmp_path / "fig3_start_line_speed.png").is_file() == (res["finished"] > 0)  # Fig. 3 needs a finished run
     rc = main(["stop", "--sprint-model", str(models["hold"]), "--stop-model", str(models["stop"]), "--episodes-per-extent", "2",
                "--extents", "0.42,0.48", "--workers", "1", "--json", "--plots", str(tmp_path), "--no-progress"])
     assert rc == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["episodes"] == 4 and [r["extent_s"] for r in res["extents"]] == [0.42, 0.48]
+    assert res["mujoco"] == mujoco.__version__
     for key in ("max_speed_mps", "max_speed_sd_mps", "stop_distance_m", "stop_distance_sd_m", "rotation_deg", "rotation_sd_deg", "falls"):
         assert key in res["extents"][0]
     for r in res["extents"]:  # falls after the hand-over, each with a time and a side

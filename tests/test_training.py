@@ -200,6 +200,11 @@ def test_export_round_trip_torch_vs_onnxruntime_on_real_observations(trained_run
     assert md.behavior == "sprint" and md.robot_type == 0 and md.obs_dim == 80 and md.act_dim == 20
     assert md.joint_order == nao(0).body_joint_names and md.k == 7.0 and md.action_period_cycles == 3
     assert md.physics_hash and md.training["steps"] >= 4096 and md.training["commands"]
+    import mujoco
+
+    from training.checkpoint import read_state
+
+    assert read_state(trained_run)["mujoco_version"] == mujoco.__version__  # the engine it trained on
     md.check(robot_type=0, obs_layout_version=md.obs_layout_version, obs_dim=80, joint_order=nao(0).body_joint_names)
     policy = load_policy(out, nao(0), behavior="sprint")
     np.testing.assert_allclose(policy.act(obs[3]), a_onnx[3], atol=1e-6)
