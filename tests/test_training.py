@@ -3,6 +3,8 @@ metadata, and resume (normalisation statistics + optimiser state survive)."""
 
 from __future__ import annotations
 
+import json
+import logging
 import pickle
 from pathlib import Path
 
@@ -210,7 +212,7 @@ def test_export_round_trip_torch_vs_onnxruntime_on_real_observations(trained_run
     np.testing.assert_allclose(policy.act(obs[3]), a_onnx[3], atol=1e-6)
 
 
-def test_resume_keeps_normalisation_statistics_and_optimizer_state(trained_run: Path, tmp_path: Path):
+def test_resume_keeps_normalisation_statistics_and_optimizer_state(trained_run: Path, tmp_path: Path, caplog):
     import shutil
 
     import torch
@@ -239,9 +241,14 @@ def test_resume_keeps_normalisation_statistics_and_optimizer_state(trained_run: 
     assert any(float(t.abs().sum()) > 0 for t in saved_exp_avg.values())
     steps0 = model.num_timesteps
     venv.close()
+    # as if trained on another engine: resuming says so (the numbers would differ)
+    state_file = ck / "state.json"
+    state_file.write_text(json.dumps(dict(read_state(run), mujoco_version="0.0.0")))
     # continue training for one more rollout through the CLI
-    rc = main(["sprint", "--steps", str(steps0 + 4096), "--envs", "16", "--workers", "0", "--out", str(run), "--resume", str(run), "--no-progress"])
+    with caplog.at_level(logging.WARNING, logger="training.cli"):
+        rc = main(["sprint", "--steps", str(steps0 + 4096), "--envs", "16", "--workers", "0", "--out", str(run), "--resume", str(run), "--no-progress"])
     assert rc == 0
+    assert any("trained on MuJoCo 0.0.0" in r.getMessage() for r in caplog.records)
     st = read_state(run)
     assert st["steps"] == steps0 + 4096 and len(st["commands"]) == 2
     with (ck / "vecnormalize.pkl").open("rb") as f:

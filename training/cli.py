@@ -299,6 +299,9 @@ def main(argv: list[str] | None = None) -> int:
     if state is not None and state.get("physics_hash") and state["physics_hash"] != base_state["physics_hash"]:
         log.warning("the simulator physics changed since this checkpoint (%s -> %s): the policy continues "
                     "training on the new physics", state["physics_hash"], base_state["physics_hash"])
+    if state is not None and state.get("mujoco_version", base_state["mujoco_version"]) != base_state["mujoco_version"]:
+        log.warning("this checkpoint trained on MuJoCo %s, this install has %s: its results will differ",
+                    state["mujoco_version"], base_state["mujoco_version"])
     history = list(state.get("physics_history", [])) if state else []
     if state is not None and not history and state.get("physics_hash"):
         history = [{"physics_hash": state["physics_hash"], "from_steps": 0}]
