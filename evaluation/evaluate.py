@@ -18,6 +18,7 @@ from evaluation import summary as S
 from evaluation.parallel import run_parallel, split_batches
 from evaluation.policy import load_batch_policy
 from evaluation.tasks import SprintTask, StopTask, run_task
+from simulator.physics_config import engine_version
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +59,7 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
             trace = out["trace"]
     result = S.sprint_summary(paper, magma, S.start_lines_m())
     result.update({"model": str(model), "robot_type": meta.robot_type, "orientation_bias_deg": meta.orientation_bias_deg,
-                   "simulator": "embedded", "mujoco": _engine_version(), "trace": trace, "wall_time_s": round(time.time() - t0, 1), "seed": seed,
+                   "simulator": "embedded", "mujoco": engine_version(), "trace": trace, "wall_time_s": round(time.time() - t0, 1), "seed": seed,
                    "randomization": dict(rand)})
     return result
 
@@ -82,16 +83,9 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     rows = [S.stop_extent_summary(e, per[float(e)]) for e in extents_s]
     result = S.stop_summary(rows)
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
-                   "simulator": "embedded", "mujoco": _engine_version(), "wall_time_s": round(time.time() - t0, 1), "seed": seed,
+                   "simulator": "embedded", "mujoco": engine_version(), "wall_time_s": round(time.time() - t0, 1), "seed": seed,
                    "randomization": dict(rand)})
     return result
-
-
-def _engine_version() -> str:
-    """The MuJoCo version that produced a result (results differ between engine versions)."""
-    import mujoco
-
-    return str(mujoco.__version__)
 
 
 def _randomize_pairs(randomize: dict[str, Any] | None) -> tuple[tuple[str, Any], ...]:

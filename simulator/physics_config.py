@@ -97,3 +97,11 @@ def config_hash(cfg: PhysicsConfig) -> str:
     """Short stable hash (12 hex digits) of every field of ``cfg``."""
     text = json.dumps(asdict(cfg), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def engine_version() -> str:
+    """The MuJoCo version the physics runs on; results differ between engine versions, so
+    evaluations and training runs record it beside :func:`config_hash`."""
+    import mujoco
+
+    return str(mujoco.__version__)

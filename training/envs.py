@@ -92,13 +92,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 from agent.robot import nao
 from agent.worldmodel.zpredictor import LinearZPredictor
 from behaviors.keyframe import SPRINT_START_POSE, pose_vector
-from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash
+from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash, engine_version
 from training.config import RandomizationConfig, SprintConfig, StopConfig
 from training.simloop import CONTROL_PERIOD_CYCLES, SimBatch
 
@@ -634,7 +633,7 @@ def run_info(task: str, robot_type: int, zpredictor: str = "") -> dict[str, Any]
         "k": float(DEFAULT_K),
         "action_period_cycles": CONTROL_PERIOD_CYCLES,
         "physics_hash": config_hash(DEFAULT_PHYSICS),
-        "mujoco_version": mujoco.__version__,
+        "mujoco_version": engine_version(),
         "zpredictor": Path(zpredictor).name if zpredictor else "",
         "zpredictor_path": str(Path(zpredictor).resolve()) if zpredictor else "",
         "orientation_bias_deg": 0.0,
