@@ -75,8 +75,9 @@ def layout_markdown(robot: RobotSpec) -> str:
     return head + "| index | name | unit |\n|---|---|---|\n" + "\n".join(rows) + "\n"
 
 
-def build_observation(state: WorldState, robot: RobotSpec, orientation_bias_deg: float = 0.0) -> np.ndarray:
-    """Observation (N, D) float32 of the world state, laid out as ``observation_layout``."""
+def build_observation(state: WorldState, robot: RobotSpec, orientation_bias_deg: np.ndarray | float = 0.0) -> np.ndarray:
+    """Observation (N, D) float32 of the world state, laid out as ``observation_layout``
+    (``orientation_bias_deg``: one value, or one per robot)."""
     n_head = len(robot.head_joints)  # head joints come first in message order
     n = state.size
     orient = wrap_deg(state.heading_deg - state.target_heading_deg + orientation_bias_deg)

@@ -157,14 +157,11 @@ def run_stop_batch(sprint: BatchPolicy, stop: BatchPolicy, n: int, seed: int, ex
     env = StopEnv(stop.metadata.robot_type, n, seed, cfg, rand or RandomizationConfig(), sprint_policy=sprint)
     rec = CycleRecorder(env.sim.world)
     rec.start()
-    env.sim.orientation_bias_deg = sprint.metadata.orientation_bias_deg
+    env.sim.orientation_bias_deg = stop.metadata.orientation_bias_deg  # the preludes use the sprint's own
     obs = env.reset(seed=seed)
     handover = rec.n_samples - 1
     slot_robot = np.asarray(env.slot_robot).copy()  # the world holds n + pool robots; slot i drives this one
     early = np.asarray(getattr(env, "early", np.zeros(n, bool))).copy()
-    if stop.metadata.orientation_bias_deg != sprint.metadata.orientation_bias_deg:
-        env.sim.orientation_bias_deg = stop.metadata.orientation_bias_deg
-        obs = env._obs()  # no public hook: the first stop observation again, with the stop model's bias
     max_steps = int(round(limit_s / STEP_S))
     done = np.zeros(n, bool)
     success = np.zeros(n, bool)

@@ -143,6 +143,36 @@ def test_stop_preludes_run_the_pure_sprint_until_the_hand_over():
     np.testing.assert_allclose(joints[:, moved], np.broadcast_to(start_body[moved], (len(joints), int(moved.sum()))), atol=3.0)
 
 
+
+class _BiasedStandingSprint:
+    """The standing stand-in sprint with a stored orientation-bias correction; keeps what it saw."""
+
+    metadata = {"orientation_bias_deg": "-4.5"}
+
+    def __init__(self) -> None:
+        self.seen: list[np.ndarray] = []
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self.seen.append(np.asarray(obs).copy())
+        return _standing_sprint(obs)
+
+
+def test_stop_preludes_see_the_sprint_models_orientation_correction_and_the_stop_its_own():
+    sprint = _BiasedStandingSprint()
+    env = StopEnv(0, 2, seed=3, cfg=StopConfig(run_min_s=0.3, run_max_s=0.3), sprint_policy=sprint)
+    assert env.sprint_bias_deg == -4.5
+    obs = env.reset()
+    pre = ~env.in_slot
+    o = 2  # observation index of the orientation (deg)
+    plain = env.sim.observation(env.robot_steps, orientation_bias_deg=0.0)
+    np.testing.assert_allclose(obs[:, o], plain[env.slot_robot, o], atol=1e-4)  # the stop: sim bias, 0
+    env.step(np.zeros((2, env.sim.act_dim), np.float32))
+    seen = sprint.seen[-1]  # the preludes' observations of that step, before it was simulated
+    assert len(seen) == int(pre.sum()) >= 1
+    heading = plain[pre, o]
+    np.testing.assert_allclose(seen[:, o], (heading - 4.5 + 180.0) % 360.0 - 180.0, atol=1e-3)
+    env.close()
+
 # ------------------------------------------------------------------------ training, export, resume
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory: pytest.TempPathFactory) -> Path:

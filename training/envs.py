@@ -54,7 +54,9 @@ StopEnv
 Start
     As the sprint, then the given sprint policy (ONNX, onnxruntime) runs for a random
     time in [``run_min_s``, ``run_max_s``] (the paper's test range 0.42-1.80 s); the
-    stop policy then takes over. The sprint preludes run on extra robots of the same
+    stop policy then takes over. The sprint sees its own stored orientation-bias
+    correction (model metadata), the stop policy ``sim.orientation_bias_deg`` (0 in
+    training). The sprint preludes run on extra robots of the same
     world while the env slots are in their stop episodes (see ``StopEnv``), so the
     stop agent never sees them and no robot state is paused or copied.
 Target pose
@@ -81,6 +83,8 @@ Arguments (both): ``robot_type``, ``num_envs``, ``seed``, the task config
 
 Version history
     v1: first version (observation layout ``agent.observation.OBS_LAYOUT_VERSION``).
+    v2: StopEnv's sprint preludes see the orientation-bias correction stored in the sprint
+    model (v1: none), as the runtime and ``agent-eval stop`` run them; SprintEnv unchanged.
 """
 
 from __future__ import annotations
@@ -106,7 +110,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-ENV_VERSION = 1
+ENV_VERSION = 2
 STEP_S = CONTROL_PERIOD_CYCLES * CYCLE_S
 BALL_OUT_OF_THE_WAY_M = (0.0, 8.0, 0.042)
 #: A torso moving more than this in one env step (0.06 s) means the physics blew up.
@@ -471,6 +475,7 @@ class StopEnv(_BatchedTaskEnv):
         self.stable_steps_needed = int(round(cfg.stable_for_s / STEP_S))
         self.run_max_steps = int(round(cfg.run_max_s / STEP_S))
         self.sprint_policy = OnnxBatchPolicy(cfg.sprint_model) if sprint_policy is None else sprint_policy
+        self.sprint_bias_deg = sprint_orientation_bias_deg(self.sprint_policy)
         self.slot_robot = np.arange(num_envs)
         self.in_slot = np.zeros(m, bool)
         self.robot_steps = np.zeros(m, np.int64)  # policy steps in the robot's current phase
@@ -488,7 +493,11 @@ class StopEnv(_BatchedTaskEnv):
         return self._all_obs()[self.slot_robot]
 
     def _all_obs(self) -> np.ndarray:
-        return self.sim.observation(self.robot_steps)
+        """Every robot's observation: stop-episode robots with ``sim.orientation_bias_deg`` (the
+        stop policy's), prelude robots with the sprint model's own stored correction, as the
+        runtime's sprint behaviour applies it."""
+        bias = np.where(self.in_slot, self.sim.orientation_bias_deg, self.sprint_bias_deg)
+        return self.sim.observation(self.robot_steps, orientation_bias_deg=bias)
 
     def _start_preludes(self, robots: np.ndarray) -> None:
         """Robots (bool mask over all robots) back to the start pose with a fresh run length."""
@@ -570,6 +579,19 @@ class StopEnv(_BatchedTaskEnv):
         obs = self._obs()
         extra = {"fell": fell, "success": success, "early_handover": self.early.copy(), "handover_speed_mps": self.handover_speed_mps[r].copy()}
         return self._finish(obs, rew, term, trunc, extra, self._diverged(pos0, obs))
+
+
+def sprint_orientation_bias_deg(policy: Any) -> float:
+    """The orientation-bias correction stored in a sprint policy's metadata (deg; 0 if none).
+
+    Accepts ``OnnxBatchPolicy`` (string metadata) and ``evaluation.policy.BatchPolicy``
+    (``PolicyMetadata``); any other callable (a test's stand-in) has no correction."""
+    meta = getattr(policy, "metadata", None)
+    if meta is None:
+        return 0.0
+    if isinstance(meta, dict):
+        return float(meta.get("orientation_bias_deg", 0.0))
+    return float(getattr(meta, "orientation_bias_deg", 0.0))
 
 
 class OnnxBatchPolicy:

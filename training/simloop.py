@@ -22,7 +22,6 @@ limits, friction); see ``unsupported_randomization`` for the caveats.
 
 from __future__ import annotations
 
-import inspect
 import logging
 from dataclasses import replace
 from typing import Callable
@@ -56,9 +55,6 @@ SPEED_DECIMALS = 4
 
 __all__ = ["ACTION_DELAY_CYCLES", "CONTROL_PERIOD_CYCLES", "PLACE_CLEARANCE_M", "QUANTUM", "SPEED_DECIMALS", "SimBatch",
            "merge_states", "standing_torso_z_m", "unsupported_randomization"]
-
-_OBS_TAKES_COUNTER = "counter" in inspect.signature(build_observation).parameters
-
 
 def merge_states(mask: np.ndarray, new: WorldState, old: WorldState) -> WorldState:
     """Rows of ``new`` where ``mask``, of ``old`` elsewhere."""
@@ -276,16 +272,17 @@ class SimBatch:
         self._hist[0][:, body] = (1.0 - wgt) * self._hist[0][:, body] + wgt * pose_speed
 
     # ------------------------------------------------------------------ observation
-    def observation(self, counter: np.ndarray, target_heading_deg: np.ndarray | float = 0.0) -> np.ndarray:
-        """(N, D) float32 policy input; ``counter`` = policy steps since the behaviour started."""
+    def observation(self, counter: np.ndarray, target_heading_deg: np.ndarray | float = 0.0,
+                    orientation_bias_deg: np.ndarray | float | None = None) -> np.ndarray:
+        """(N, D) float32 policy input; ``counter`` = policy steps since the behaviour started;
+        ``orientation_bias_deg`` (scalar or (N,), deg) defaults to ``self.orientation_bias_deg``."""
         s = replace(
             self.state,
             counter=np.asarray(counter, np.int32).copy(),
             target_heading_deg=np.broadcast_to(np.asarray(target_heading_deg, float), (self.n,)).copy(),
         )
-        if _OBS_TAKES_COUNTER:
-            return build_observation(s, self.robot, counter=counter, orientation_bias_deg=self.orientation_bias_deg)
-        return build_observation(s, self.robot, orientation_bias_deg=self.orientation_bias_deg)
+        bias = self.orientation_bias_deg if orientation_bias_deg is None else orientation_bias_deg
+        return build_observation(s, self.robot, orientation_bias_deg=bias)
 
     @property
     def obs_layout_version(self) -> str:
