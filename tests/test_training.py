@@ -273,7 +273,9 @@ def test_resume_keeps_normalisation_statistics_and_optimizer_state(trained_run: 
     venv.close()
     # as if trained on another engine: resuming says so (the numbers would differ)
     state_file = ck / "state.json"
-    state_file.write_text(json.dumps(dict(read_state(run), mujoco_version="0.0.0")))
+    # and on an older env version with no recorded history: the resumed run records the change
+    old = {k: v for k, v in read_state(run).items() if k != "env_history"}
+    state_file.write_text(json.dumps(dict(old, mujoco_version="0.0.0", env_version=0)))
     # continue training for one more rollout through the CLI
     with caplog.at_level(logging.WARNING, logger="training.cli"):
         rc = main(["sprint", "--steps", str(steps0 + 4096), "--envs", "16", "--workers", "0", "--out", str(run), "--resume", str(run), "--no-progress"])
@@ -281,6 +283,9 @@ def test_resume_keeps_normalisation_statistics_and_optimizer_state(trained_run: 
     assert any("trained on MuJoCo 0.0.0" in r.getMessage() for r in caplog.records)
     st = read_state(run)
     assert st["steps"] == steps0 + 4096 and len(st["commands"]) == 2
+    from training.envs import ENV_VERSION
+
+    assert st["env_history"] == [{"env_version": 0, "from_steps": 0}, {"env_version": ENV_VERSION, "from_steps": steps0}]
     with (ck / "vecnormalize.pkl").open("rb") as f:
         vn2 = pickle.load(f)
     # statistics continued, not restarted: + one reset batch (16) + one rollout (4096)

@@ -157,6 +157,17 @@ def _transfer_source(args: argparse.Namespace, robot_type: int) -> dict[str, Any
     return source
 
 
+def _history(state: dict[str, Any] | None, name: str, key: str, value: Any, done_steps: int) -> list[dict[str, Any]]:
+    """``state[name]`` (``[{key: v, "from_steps": n}, ...]``; inferred from ``state[key]`` if
+    absent) with ``value`` appended if it differs from the last entry, from ``done_steps`` on."""
+    history = list(state.get(name, [])) if state else []
+    if state is not None and not history and state.get(key) is not None:
+        history = [{key: state[key], "from_steps": 0}]
+    if not history or history[-1][key] != value:
+        history.append({key: value, "from_steps": int(done_steps)})
+    return history
+
+
 def _interrupt_once(signum: int, frame: Any) -> None:
     """SIGTERM handler: interrupt training (-> the final checkpoint) and ignore further SIGTERMs.
 
@@ -302,12 +313,8 @@ def main(argv: list[str] | None = None) -> int:
     if state is not None and state.get("mujoco_version", base_state["mujoco_version"]) != base_state["mujoco_version"]:
         log.warning("this checkpoint trained on MuJoCo %s, this install has %s: its results will differ",
                     state["mujoco_version"], base_state["mujoco_version"])
-    history = list(state.get("physics_history", [])) if state else []
-    if state is not None and not history and state.get("physics_hash"):
-        history = [{"physics_hash": state["physics_hash"], "from_steps": 0}]
-    if not history or history[-1]["physics_hash"] != base_state["physics_hash"]:
-        history.append({"physics_hash": base_state["physics_hash"], "from_steps": done_steps})
-    base_state["physics_history"] = history
+    base_state["physics_history"] = _history(state, "physics_history", "physics_hash", base_state["physics_hash"], done_steps)
+    base_state["env_history"] = _history(state, "env_history", "env_version", base_state["env_version"], done_steps)
     (out / "run.json").write_text(json.dumps(base_state, indent=1, sort_keys=True))
 
     def save(m: Any, steps: int, wall_time_s: float) -> None:
