@@ -76,6 +76,8 @@ def stop_episode_metrics(ep: Any) -> dict[str, Any]:
         "stop_path_m": M.path_length_m(ep.xyz_m[stop, :2]) if has_stop else float("nan"),
         "rotation_deg": M.absolute_rotation_deg(ep.yaw_deg[stop]) if has_stop else float("nan"),
         "stop_time_s": stop_time_s,
+        # how far the torso leant (any direction) when the stop took over: the falls start leant further
+        "handover_tilt_deg": float(np.degrees(np.arccos(np.clip(ep.up_z[h], -1.0, 1.0)))),
         # falls after the hand-over (the episode ends at the fall): when, and which way
         "fall_after_handover_s": stop_time_s if fell_in_stop else float("nan"),
         "fall_side": M.fall_side(direction),
@@ -142,10 +144,13 @@ def stop_extent_summary(extent_s: float, eps: list[dict[str, Any]]) -> dict[str,
                                  if np.isfinite(e.get("fall_after_handover_s", float("nan"))))
     sides = [e.get("fall_side", "") for e in eps if e.get("fall_side", "")]
     row["fall_sides"] = {k: sides.count(k) for k in ("forward", "left", "backward", "right") if k in sides}
-    for key in ("max_speed_mps", "stop_distance_m", "rotation_deg", "stop_path_m", "stop_time_s"):
+    for key in ("max_speed_mps", "stop_distance_m", "rotation_deg", "stop_path_m", "stop_time_s", "handover_tilt_deg"):
         s = _stats([e[key] for e in eps])
         row[key] = s["mean"]
         row[_sd_key(key)] = s["sd"]
+    # the torso tilt at the hand-over of the episodes that fell and of those that did not (mean, deg)
+    for label, group in (("fell", [e for e in eps if e["fell"]]), ("stood", [e for e in eps if not e["fell"]])):
+        row[f"handover_tilt_{label}_deg"] = _stats([e["handover_tilt_deg"] for e in group])["mean"] if group else float("nan")
     return row
 
 

@@ -152,9 +152,15 @@ def test_stop_summary_counts_falls_after_the_hand_over_with_time_and_side():
     xyz = np.stack([x, np.zeros_like(x), np.full_like(x, 0.3)], axis=1)
     fell = SimpleNamespace(t_s=t, xyz_m=xyz, up_z=np.ones_like(t), yaw_deg=np.zeros_like(t), feet_contact=np.ones((t.size, 2), bool),
                            fell=True, end_reason="fall", handover=50, success=False)
-    stood = SimpleNamespace(**dict(vars(fell), fell=False, end_reason="success", success=True))
+    up = np.ones_like(t)
+    up[50] = np.cos(np.radians(30.0))  # leant 30 deg at the hand-over
+    fell.up_z = up
+    stood = SimpleNamespace(**dict(vars(fell), fell=False, end_reason="success", success=True, up_z=np.ones_like(t)))
     e = s.stop_episode_metrics(fell)
+    assert e["handover_tilt_deg"] == pytest.approx(30.0) and s.stop_episode_metrics(stood)["handover_tilt_deg"] == pytest.approx(0.0, abs=1e-6)
     assert e["fall_after_handover_s"] == pytest.approx(1.0) and e["fall_side"] == "forward"
     assert np.isnan(s.stop_episode_metrics(stood)["fall_after_handover_s"])
     row = s.stop_extent_summary(1.0, [e, s.stop_episode_metrics(stood)])
     assert row["falls"] == 1 and row["fall_times_s"] == [1.0] and row["fall_sides"] == {"forward": 1}
+    assert row["handover_tilt_fell_deg"] == pytest.approx(30.0) and row["handover_tilt_stood_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert row["handover_tilt_deg"] == pytest.approx(15.0)
