@@ -38,4 +38,5 @@ $PY -m training.plots runs/stop_type4_from0 docs/img/stop_type4_from0_curve.png
 $PY -m training.plots runs/sprint_type0_explore docs/img/sprint_type0_explore_curve.png
 $PY -m training.plots runs/stop_type0_fast docs/img/stop_type0_fast_curve.png
 $PY -m training.plots runs/stop_type0_sweep docs/img/stop_type0_sweep_curve.png
+$PY -m training.plots runs/stop_type0_top docs/img/stop_type0_top_curve.png
 echo done
