@@ -56,6 +56,7 @@ SPEED_DECIMALS = 4
 __all__ = ["ACTION_DELAY_CYCLES", "CONTROL_PERIOD_CYCLES", "PLACE_CLEARANCE_M", "QUANTUM", "SPEED_DECIMALS", "SimBatch",
            "merge_states", "standing_torso_z_m", "unsupported_randomization"]
 
+
 def merge_states(mask: np.ndarray, new: WorldState, old: WorldState) -> WorldState:
     """Rows of ``new`` where ``mask``, of ``old`` elsewhere."""
     out = {}
