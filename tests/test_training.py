@@ -158,6 +158,8 @@ class _BiasedStandingSprint:
 
 
 def test_stop_preludes_see_the_sprint_models_orientation_correction_and_the_stop_its_own():
+    from agent.worldmodel.rotation import wrap_deg
+
     sprint = _BiasedStandingSprint()
     env = StopEnv(0, 2, seed=3, cfg=StopConfig(run_min_s=0.3, run_max_s=0.3), sprint_policy=sprint)
     assert env.sprint_bias_deg == -4.5
@@ -170,7 +172,7 @@ def test_stop_preludes_see_the_sprint_models_orientation_correction_and_the_stop
     seen = sprint.seen[-1]  # the preludes' observations of that step, before it was simulated
     assert len(seen) == int(pre.sum()) >= 1
     heading = plain[pre, o]
-    np.testing.assert_allclose(seen[:, o], (heading - 4.5 + 180.0) % 360.0 - 180.0, atol=1e-3)
+    np.testing.assert_allclose(seen[:, o], wrap_deg(heading - 4.5), atol=1e-3)
     env.close()
 
 # ------------------------------------------------------------------------ training, export, resume
