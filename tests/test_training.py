@@ -129,6 +129,21 @@ def test_stop_reward_is_pose_distance_decrease_plus_survival_and_success_after_2
     for info in infos:
         assert info["success"] and not info["fell"]
         assert info["episode"]["l"] >= int(round(2.0 / 0.06))
+    # the succeeding step also pays the survive bonus of every step left to the 6-s limit (v3)
+    left = env.max_steps - np.array([info["episode"]["l"] for info in infos])
+    assert (left > 0).all() and (rew > left).all() and (rew < left + 1.0 + 1.0).all()
+
+
+def test_stop_reward_penalises_a_fall_and_pays_success_the_remaining_survival():
+    from training.envs import stop_reward
+
+    c = StopConfig()
+    prev, dist = np.array([10.0, 10.0, 10.0]), np.array([8.0, 8.0, 8.0])
+    fell, success = np.array([False, True, False]), np.array([False, False, True])
+    rew = stop_reward(prev, dist, fell, success, np.array([40, 40, 40]), c)
+    np.testing.assert_allclose(rew, [2.0 + 1.0, 2.0 - c.fall_penalty, 2.0 + 1.0 + 40 * 1.0])
+    v2 = StopConfig(fall_penalty=0.0, success_pays_remaining=False)
+    np.testing.assert_allclose(stop_reward(prev, dist, fell, success, np.array([40, 40, 40]), v2), [3.0, 2.0, 3.0])
 
 
 def test_stop_preludes_run_the_pure_sprint_until_the_hand_over():

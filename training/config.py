@@ -107,6 +107,11 @@ class StopConfig:
     fall_z_m: float = 0.27
     time_limit_s: float = 6.0
     survive_bonus: float = 1.0
+    # v3: the falling step pays ``-fall_penalty`` instead of the survive bonus, and the
+    # succeeding step also pays ``survive_bonus`` for every step left to ``time_limit_s``,
+    # so ending in success is never worth less than standing on to the time limit
+    fall_penalty: float = 50.0
+    success_pays_remaining: bool = True
 
 
 @dataclass(frozen=True)

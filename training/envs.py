@@ -65,7 +65,10 @@ Target pose
 Reward
     ``r_t = d_{t-1} - d_t + survive_bonus`` with ``d`` the Euclidean distance (deg) of
     the 20 body joints to the target pose (ground-truth joint angles), plus 1 per
-    control step survived.
+    control step survived. The falling step pays ``-fall_penalty`` (50) instead of the
+    survive bonus; the succeeding step adds ``survive_bonus * (max_steps - t)``, the
+    bonus of the steps left to the time limit (``success_pays_remaining``), so a policy
+    never gains by putting success off.
 Take-over
     From ``takeover_after_s`` (1 s) after the hand-over, every cycle's body speeds are
     ``(1 - w) * policy + w * P(target pose)`` with w ramping 0 -> 1 over
@@ -85,6 +88,9 @@ Version history
     v1: first version (observation layout ``agent.observation.OBS_LAYOUT_VERSION``).
     v2: StopEnv's sprint preludes see the orientation-bias correction stored in the sprint
     model (v1: none), as the runtime and ``agent-eval stop`` run them; SprintEnv unchanged.
+    v3: StopEnv's reward: a fall penalty (50, v2: the fall step still paid the survive
+    bonus) and success pays the survive bonus of the remaining steps (v2: success ended
+    the bonus, so standing unstably to the limit paid more); SprintEnv unchanged.
 """
 
 from __future__ import annotations
@@ -110,7 +116,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-ENV_VERSION = 2
+ENV_VERSION = 3
 STEP_S = CONTROL_PERIOD_CYCLES * CYCLE_S
 BALL_OUT_OF_THE_WAY_M = (0.0, 8.0, 0.042)
 #: A torso moving more than this in one env step (0.06 s) means the physics blew up.
@@ -567,18 +573,28 @@ class StopEnv(_BatchedTaskEnv):
         r = self.slot_robot
         z = sim.world.torso_pos_m()[r, 2]
         dist = self._joint_dist_deg()
-        rew = (self.prev_dist - dist) + c.survive_bonus
-        self.prev_dist = dist
         fell = z < c.fall_z_m
         stable = stop_pose_stable(sim.world.joint_deg()[r][:, sim.body_idx], self.target_deg,
                                   np.degrees(sim.world.torso_angvel_rad_s()[r]), c) & ~fell
         self.stable_steps = np.where(stable, self.stable_steps + 1, 0)
         success = self.stable_steps >= self.stable_steps_needed
+        rew = stop_reward(self.prev_dist, dist, fell, success, self.max_steps - self.steps, c)
+        self.prev_dist = dist
         term = fell | success
         trunc = (self.steps >= self.max_steps) & ~term
         obs = self._obs()
         extra = {"fell": fell, "success": success, "early_handover": self.early.copy(), "handover_speed_mps": self.handover_speed_mps[r].copy()}
         return self._finish(obs, rew, term, trunc, extra, self._diverged(pos0, obs))
+
+
+def stop_reward(prev_dist_deg: np.ndarray, dist_deg: np.ndarray, fell: np.ndarray, success: np.ndarray,
+                steps_left: np.ndarray, cfg: StopConfig) -> np.ndarray:
+    """The stop task's per-step reward (module docstring): pose progress (deg) + survive bonus,
+    ``-fall_penalty`` on a fall, the bonus of ``steps_left`` (to the time limit) on success."""
+    rew = (prev_dist_deg - dist_deg) + np.where(fell, -cfg.fall_penalty, cfg.survive_bonus)
+    if cfg.success_pays_remaining:
+        rew = rew + np.where(success, cfg.survive_bonus * np.maximum(steps_left, 0), 0.0)
+    return rew
 
 
 def sprint_orientation_bias_deg(policy: Any) -> float:
