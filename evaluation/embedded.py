@@ -65,7 +65,9 @@ class Episode:
 
     ``handover`` is the sample index where the stop policy took over (stop episodes; 0
     otherwise); ``success`` the env's stop-success test; ``early_handover`` the env handed
-    over a robot that had not yet run the full extent (its preludes kept falling).
+    over a robot that had not yet run the full extent (its preludes kept falling);
+    ``handover_obs`` the stop policy's first observation and ``handover_lean_deg`` the
+    world model's forward lean of the torso then (deg, + = leaning forward; stop episodes).
     """
 
     t_s: np.ndarray
@@ -78,6 +80,14 @@ class Episode:
     handover: int = 0
     success: bool = False
     early_handover: bool = False
+    handover_obs: np.ndarray | None = None
+    handover_lean_deg: float = float("nan")
+
+
+def forward_lean_deg(torso_rot: np.ndarray) -> np.ndarray:
+    """Forward lean (deg, + = forward) of torso rotations (N, 3, 3), torso -> world: the
+    elevation below the horizon of the torso's forward (+y) axis."""
+    return -np.degrees(np.arcsin(np.clip(torso_rot[:, 2, 1], -1.0, 1.0)))
 
 
 def _sprint_end_index(rec: Recording, i: int, proto: SprintProtocol) -> tuple[int, str]:
@@ -162,6 +172,8 @@ def run_stop_batch(sprint: BatchPolicy, stop: BatchPolicy, n: int, seed: int, ex
     handover = rec.n_samples - 1
     slot_robot = np.asarray(env.slot_robot).copy()  # the world holds n + pool robots; slot i drives this one
     early = np.asarray(getattr(env, "early", np.zeros(n, bool))).copy()
+    obs0 = np.asarray(obs).copy()
+    lean0 = forward_lean_deg(env.sim.state.torso_rot[slot_robot])
     max_steps = int(round(limit_s / STEP_S))
     done = np.zeros(n, bool)
     success = np.zeros(n, bool)
@@ -196,6 +208,7 @@ def run_stop_batch(sprint: BatchPolicy, stop: BatchPolicy, n: int, seed: int, ex
         d = data.robot(int(r), 0, int(end_sample[i]) + 1)
         reason = "fall" if fell_any[i] else ("success" if success[i] else "time")
         out.append(Episode(d["t_s"], d["xyz_m"], d["up_z"], d["yaw_deg"], d["feet_contact"], bool(fell_any[i]), reason,
-                           handover=handover, success=bool(success[i]), early_handover=bool(early[i])))
+                           handover=handover, success=bool(success[i]), early_handover=bool(early[i]),
+                           handover_obs=obs0[i], handover_lean_deg=float(lean0[i])))
     env.close()
     return out

@@ -78,6 +78,8 @@ def stop_episode_metrics(ep: Any) -> dict[str, Any]:
         "stop_time_s": stop_time_s,
         # how far the torso leant (any direction) when the stop took over: the falls start leant further
         "handover_tilt_deg": float(np.degrees(np.arccos(np.clip(ep.up_z[h], -1.0, 1.0)))),
+        # the world model's forward lean then (what a match agent knows; nan over TCP)
+        "handover_lean_deg": float(getattr(ep, "handover_lean_deg", float("nan"))),
         # falls after the hand-over (the episode ends at the fall): when, and which way
         "fall_after_handover_s": stop_time_s if fell_in_stop else float("nan"),
         "fall_side": M.fall_side(direction),

@@ -143,3 +143,19 @@ def test_cli_randomize_is_recorded_and_checked(models, capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["randomization"] == {"mass_scale": 0.05}
     assert main(["sprint", "--model", str(models["hold"]), "--episodes", "1", "--randomize", '{"mass": 1}', "--no-progress"]) == 1
     assert main(["sprint", "--model", str(models["hold"]), "--episodes", "1", "--randomize", "[1]", "--no-progress"]) == 1
+
+
+def test_stop_batch_records_the_world_models_lean_at_the_hand_over():
+    """The shipped sprint leans forward when it runs: the world model's forward lean at the
+    hand-over (what a match agent knows) agrees with the ground-truth torso tilt."""
+    from agent.paths import models_dir
+
+    d = models_dir()
+    sprint = load_batch_policy(d / "sprint_type0.onnx", "sprint")
+    stop = load_batch_policy(d / "stop_type0.onnx", "stop")
+    eps = run_stop_batch(sprint, stop, 3, 0, 1.5, time_limit_s=0.3)
+    for e in eps:
+        tilt_deg = float(np.degrees(np.arccos(e.up_z[e.handover])))
+        assert e.handover_obs is not None and e.handover_obs.shape == (stop.metadata.obs_dim,)
+        assert e.handover_lean_deg > 5.0
+        assert e.handover_lean_deg == pytest.approx(tilt_deg, abs=4.0)
