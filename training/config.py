@@ -110,7 +110,7 @@ class StopConfig:
     # v3: the falling step pays ``-fall_penalty`` instead of the survive bonus, and the
     # succeeding step also pays ``survive_bonus`` for every step left to ``time_limit_s``,
     # so ending in success is never worth less than standing on to the time limit
-    fall_penalty: float = 50.0
+    fall_penalty: float = 300.0
     success_pays_remaining: bool = True
 
 

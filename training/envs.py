@@ -65,7 +65,7 @@ Target pose
 Reward
     ``r_t = d_{t-1} - d_t + survive_bonus`` with ``d`` the Euclidean distance (deg) of
     the 20 body joints to the target pose (ground-truth joint angles), plus 1 per
-    control step survived. The falling step pays ``-fall_penalty`` (50) instead of the
+    control step survived. The falling step pays ``-fall_penalty`` (300) instead of the
     survive bonus; the succeeding step adds ``survive_bonus * (max_steps - t)``, the
     bonus of the steps left to the time limit (``success_pays_remaining``), so a policy
     never gains by putting success off.
@@ -88,8 +88,8 @@ Version history
     v1: first version (observation layout ``agent.observation.OBS_LAYOUT_VERSION``).
     v2: StopEnv's sprint preludes see the orientation-bias correction stored in the sprint
     model (v1: none), as the runtime and ``agent-eval stop`` run them; SprintEnv unchanged.
-    v3: StopEnv's reward: a fall penalty (50, v2: the fall step still paid the survive
-    bonus) and success pays the survive bonus of the remaining steps (v2: success ended
+    v3: StopEnv's reward: a fall penalty (300; 50 in the first 2.1M steps of
+    ``runs/stop_type0_v3``; v2: none, the fall step still paid the survive bonus) and success pays the survive bonus of the remaining steps (v2: success ended
     the bonus, so standing unstably to the limit paid more); SprintEnv unchanged.
 """
 
