@@ -148,6 +148,10 @@ def analyse(d: dict[str, Any]) -> dict[str, Any]:
             "fixed_phase": fixed, "gates": rows,
             "falls_in_every_phase_per_100": float(100 * fell.all(axis=0).mean()),
             "falls_in_some_phase_per_100": float(100 * fell.any(axis=0).mean()),
+            # how long a bad moment lasts: P(fall at step j+1 | fall at j) against P(fall at j+1)
+            "next_step_fall_given_fall": [float(fell[j + 1][fell[j]].mean()) if fell[j].any() else float("nan")
+                                          for j in range(fell.shape[0] - 1)],
+            "next_step_fall": [float(fell[j + 1].mean()) for j in range(fell.shape[0] - 1)],
             "falls_by_lean_quintile_per_100": _by_quintile(lean.ravel(), fell.ravel())}
 
 
