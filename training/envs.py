@@ -89,8 +89,9 @@ Version history
     v2: StopEnv's sprint preludes see the orientation-bias correction stored in the sprint
     model (v1: none), as the runtime and ``agent-eval stop`` run them; SprintEnv unchanged.
     v3: StopEnv's reward: a fall penalty (300; 50 in the first 2.1M steps of
-    ``runs/stop_type0_v3``; v2: none, the fall step still paid the survive bonus) and success pays the survive bonus of the remaining steps (v2: success ended
-    the bonus, so standing unstably to the limit paid more); SprintEnv unchanged.
+    ``runs/stop_type0_v3``; v2: none, the fall step still paid the survive bonus) and
+    success pays the survive bonus of the remaining steps (v2: success ended the bonus,
+    so standing unstably to the limit paid more); SprintEnv unchanged.
 """
 
 from __future__ import annotations
