@@ -6,10 +6,10 @@ This runs the same episodes (``evaluation.embedded.run_stop_batch``, same seeds)
 period. With equal seeds the prelude of a robot is the same run in every phase (checked:
 its torso position at the earlier hand-over is identical), so the phases are the same
 sprint handed over at successive policy steps. A gate ``g`` (a rule on what the agent
-knows at a policy step: the world model's forward lean, its pitch rate) then hands each
-robot over at the first phase where ``g`` holds (the last phase if none does), and its
-outcome is that phase's episode. Reported per gate: falls per 100, the mean delay (s),
-the mean hand-over speed and, for reference, the fall rate at every fixed phase.
+knows at a policy step: the world model's forward lean, its pitch rate, a fall risk learnt
+from the observation) then hands each robot over at the first phase where ``g`` holds (the
+last phase if none does), and its outcome is that phase's episode. Reported per gate: falls
+per 100 and the mean delay (s); for reference, the fall rate at every fixed phase.
 
     .venv/bin/python benchmarks/handover_gate.py \
         --sprint-model runs/sprint_type0_explore/sprint_90.5M.onnx --stop-model STOP.onnx \
@@ -28,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from evaluation.parallel import run_parallel, split_batches
+from training.envs import STEP_S  # one policy step (3 cycles of 20 ms)
 
-STEP_S = 0.06  # one policy step (3 cycles of 20 ms)
-GYRO_PITCH = 3  # observation index of gyro_x (deg/s): the torso's pitch axis (x = right)
+#: observation entry of the torso's pitch rate (deg/s; x = right)
+GYRO_PITCH = "gyro_x"
 
 
 @dataclass(frozen=True)
@@ -45,17 +46,19 @@ class PhaseTask:
 
 def run_phase_task(task: PhaseTask) -> dict[str, Any]:
     """One batch of stop episodes; compact per-robot arrays."""
+    from agent.observation import observation_layout
+    from agent.robot.nao import nao
     from evaluation.embedded import run_stop_batch
     from evaluation.policy import load_batch_policy
 
-    eps = run_stop_batch(load_batch_policy(task.sprint_model, "sprint"), load_batch_policy(task.stop_model, "stop"),
-                         task.n, task.seed, task.extent_s)
+    stop = load_batch_policy(task.stop_model, "stop")
+    eps = run_stop_batch(load_batch_policy(task.sprint_model, "sprint"), stop, task.n, task.seed, task.extent_s)
+    pitch = [name for name, _ in observation_layout(nao(stop.metadata.robot_type))].index(GYRO_PITCH)
     return {"task": task,
             "fell": np.array([e.fell for e in eps]),
             "lean_deg": np.array([e.handover_lean_deg for e in eps]),
-            "gyro_pitch_dps": np.array([float(e.handover_obs[GYRO_PITCH]) for e in eps]),
+            "gyro_pitch_dps": np.array([float(e.handover_obs[pitch]) for e in eps]),
             "obs": np.stack([e.handover_obs for e in eps]),
-            "handover_xyz_m": np.array([e.xyz_m[e.handover] for e in eps]),
             "handover": np.array([e.handover for e in eps]),
             "xyz_m": [e.xyz_m for e in eps]}
 
