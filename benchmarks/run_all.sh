@@ -40,7 +40,12 @@ $PY -m training.plots runs/stop_type0_fast docs/img/stop_type0_fast_curve.png
 $PY -m training.plots runs/stop_type0_sweep docs/img/stop_type0_sweep_curve.png
 $PY -m training.plots runs/stop_type0_top docs/img/stop_type0_top_curve.png
 $PY -m training.plots runs/stop_type0_v3 docs/img/stop_type0_v3_curve.png
+$PY -m training.plots runs/stop_type0_std docs/img/stop_type0_std_curve.png
 $PY benchmarks/handover_gate.py --sprint-model runs/sprint_type0_explore/sprint_90.5M.onnx \
     --stop-model runs/stop_type0_v3/stop_42.9M_for_90.5M_sprint.onnx --extent 4.0 --phases 5 --episodes 300 \
     --raw benchmarks/handover_gate_v3_42.9M.npz --out benchmarks/handover_gate_v3_42.9M.json > /dev/null  # gait-phase gate
+$PY benchmarks/stop_alternatives.py chain --slow models/sprint_type0.onnx --stop models/stop_type0.onnx \
+    --slow-steps 0 8 16 --extents 4.0 --out benchmarks/stop_chain.json  # fast sprint -> slow sprint -> stop
+$PY benchmarks/stop_alternatives.py ensemble runs/stop_type0_v3/stop_{42.9M,44.5M,45.7M,46.7M,47.5M}_for_90.5M_sprint.onnx \
+    --out benchmarks/stop_ensemble_v3_5.json  # against stop_ensemble_v3_47.5M_alone.json
 echo done
