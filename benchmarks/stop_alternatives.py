@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     k_list = [0] if a.mode == "ensemble" else a.slow_steps
     tasks = [Task(a.mode, a.sprint_model, models, k, e, a.episodes_per_extent, a.seed)
              for k in k_list for e in parse_extents(a.extents)]
-    rows = sorted((dict((k, v) for k, v in r.items() if k != "task") for r in run_parallel(run_task, tasks, workers=a.workers)),
+    rows = sorted(({k: v for k, v in r.items() if k != "task"} for r in run_parallel(run_task, tasks, workers=a.workers)),
                   key=lambda r: (r["slow_steps"], r["extent_s"]))
     out = {"mode": a.mode, "sprint_model": a.sprint_model, "models": list(models), "seed": a.seed, "rows": rows}
     for k in k_list:
