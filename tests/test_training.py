@@ -159,6 +159,31 @@ def test_stop_preludes_run_the_pure_sprint_until_the_hand_over():
 
 
 
+def _prelude_targets_s(cfg: StopConfig, draws: int) -> np.ndarray:
+    env = StopEnv(0, 2, seed=5, cfg=cfg, sprint_policy=_standing_sprint)
+    everyone = np.ones(env.sim.n, bool)
+    out = []
+    for _ in range(draws):
+        env._start_preludes(everyone)
+        out.append(env.run_target * 0.06)
+    return np.concatenate(out)
+
+
+def test_stop_prelude_focus_weights_its_range_and_changes_nothing_when_off():
+    base = StopConfig(run_min_s=0.42, run_max_s=4.5)
+    uniform = _prelude_targets_s(base, 40)
+    focused = _prelude_targets_s(StopConfig(run_min_s=0.42, run_max_s=4.5, focus_prob=0.5, focus_min_s=1.0, focus_max_s=1.5), 40)
+    inside = lambda t: float(np.mean((t >= 1.0 - 1e-9) & (t <= 1.5 + 1e-9)))  # noqa: E731
+    assert inside(uniform) < 0.25 and inside(focused) > 0.4  # expected 0.12 and 0.56 of 160 draws
+    assert uniform.min() >= 0.42 - 0.03 and uniform.max() <= 4.5 + 0.03
+    off = _prelude_targets_s(StopConfig(run_min_s=0.42, run_max_s=4.5, focus_prob=0.0, focus_min_s=1.0, focus_max_s=1.5), 40)
+    np.testing.assert_array_equal(off, uniform)  # no extra random draws: old runs replay exactly
+    with pytest.raises(ValueError, match="focus range"):
+        StopConfig(run_min_s=0.42, run_max_s=1.8, focus_prob=0.3, focus_min_s=1.0, focus_max_s=2.5)
+    with pytest.raises(ValueError, match="focus_prob"):
+        StopConfig(focus_prob=1.5)
+
+
 class _BiasedStandingSprint:
     """The standing stand-in sprint with a stored orientation-bias correction; keeps what it saw."""
 

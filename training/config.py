@@ -112,6 +112,19 @@ class StopConfig:
     # so ending in success is never worth less than standing on to the time limit
     fall_penalty: float = 300.0
     success_pays_remaining: bool = True
+    # prelude mixture: with probability ``focus_prob`` a prelude's length is drawn from
+    # [``focus_min_s``, ``focus_max_s``] instead of [``run_min_s``, ``run_max_s``], to weight a
+    # phase of the run-up (e.g. the acceleration at 1.0-1.5 s); 0 = the uniform preludes
+    focus_prob: float = 0.0
+    focus_min_s: float = 0.0
+    focus_max_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.focus_prob <= 1.0:
+            raise ValueError(f"focus_prob must be in [0, 1], got {self.focus_prob}")
+        if self.focus_prob > 0.0 and not (self.run_min_s <= self.focus_min_s <= self.focus_max_s <= self.run_max_s):
+            raise ValueError(f"the focus range [{self.focus_min_s}, {self.focus_max_s}] s must lie inside "
+                             f"[run_min_s, run_max_s] = [{self.run_min_s}, {self.run_max_s}] s")
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,8 @@ StopEnv
 
 Start
     As the sprint, then the given sprint policy (ONNX, onnxruntime) runs for a random
-    time in [``run_min_s``, ``run_max_s``] (the paper's test range 0.42-1.80 s); the
+    time in [``run_min_s``, ``run_max_s``] (the paper's test range 0.42-1.80 s; with
+    probability ``focus_prob`` in [``focus_min_s``, ``focus_max_s``] instead); the
     stop policy then takes over. The sprint sees its own stored orientation-bias
     correction (model metadata), the stop policy ``sim.orientation_bias_deg`` (0 in
     training). The sprint preludes run on extra robots of the same
@@ -513,8 +514,11 @@ class StopEnv(_BatchedTaskEnv):
             return
         self.sim.reset_rows(robots, np.full(m, -14.0), np.zeros(m), np.zeros(m), self.start_pose_deg)
         self.robot_steps[robots] = 0
-        k = int(robots.sum())
-        self.run_target[robots] = np.rint(self.rng.uniform(self.cfg.run_min_s, self.cfg.run_max_s, k) / STEP_S).astype(np.int64)
+        k, c = int(robots.sum()), self.cfg
+        run_s = self.rng.uniform(c.run_min_s, c.run_max_s, k)
+        if c.focus_prob > 0.0:  # no extra draws otherwise: runs without a focus replay exactly
+            run_s = np.where(self.rng.random(k) < c.focus_prob, self.rng.uniform(c.focus_min_s, c.focus_max_s, k), run_s)
+        self.run_target[robots] = np.rint(run_s / STEP_S).astype(np.int64)
 
     def _joint_dist_deg(self) -> np.ndarray:
         j = self.sim.world.joint_deg()[self.slot_robot][:, self.sim.body_idx]
