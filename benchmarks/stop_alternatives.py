@@ -29,8 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.evaluate import parse_extents
+from evaluation.evaluate import json_safe, parse_extents
 from evaluation.parallel import run_parallel
+from evaluation.summary import stop_summary
 
 FAST_SPRINT = "runs/sprint_type0_explore/sprint_90.5M.onnx"
 
@@ -72,6 +73,8 @@ class Task:
 
 
 def run_task(t: Task) -> dict[str, Any]:
+    """One extent's episodes, summarised as a row of ``agent-eval stop`` (plus ``slow_steps``)."""
+    from evaluation import summary as S
     from evaluation.embedded import run_stop_batch
     from evaluation.policy import load_batch_policy
 
@@ -80,9 +83,8 @@ def run_task(t: Task) -> dict[str, Any]:
     else:
         policy = ChainPolicy(load_batch_policy(t.models[0], "sprint"), load_batch_policy(t.models[1], "stop"), t.slow_steps)
     eps = run_stop_batch(load_batch_policy(t.sprint, "sprint"), policy, t.n, t.seed, t.extent_s)
-    falls = [e for e in eps if e.fell]
-    return {"task": t, "extent_s": t.extent_s, "slow_steps": t.slow_steps, "episodes": len(eps), "falls": len(falls),
-            "fall_times_s": sorted(round(float(e.t_s[-1] - e.t_s[e.handover]), 2) for e in falls)}
+    row = S.stop_extent_summary(t.extent_s, [S.stop_episode_metrics(e) for e in eps])
+    return {"task": t, "slow_steps": t.slow_steps, **row}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -110,14 +112,15 @@ def main(argv: list[str] | None = None) -> int:
              for k in k_list for e in parse_extents(a.extents)]
     rows = sorted(({k: v for k, v in r.items() if k != "task"} for r in run_parallel(run_task, tasks, workers=a.workers)),
                   key=lambda r: (r["slow_steps"], r["extent_s"]))
-    out = {"mode": a.mode, "sprint_model": a.sprint_model, "models": list(models), "seed": a.seed, "rows": rows}
+    out: dict[str, Any] = {"mode": a.mode, "sprint_model": a.sprint_model, "models": list(models), "seed": a.seed,
+                           "falls": {}, "rows": rows}
     for k in k_list:
-        sel = [r for r in rows if r["slow_steps"] == k]
-        out.setdefault("falls", {})[str(k)] = sum(r["falls"] for r in sel)
+        total = stop_summary([r for r in rows if r["slow_steps"] == k])
+        out["falls"][str(k)] = total["falls"]
         logging.info("%s%s: %d / %d falls (%s)", a.mode, f", {k} slow steps" if a.mode == "chain" else "",
-                     sum(r["falls"] for r in sel), sum(r["episodes"] for r in sel), [r["falls"] for r in sel])
+                     total["falls"], total["episodes"], [r["falls"] for r in total["extents"]])
     if a.out:
-        a.out.write_text(json.dumps(out, indent=1) + "\n")
+        a.out.write_text(json.dumps(json_safe(out), indent=1) + "\n")
     return 0
 
 

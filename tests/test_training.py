@@ -16,7 +16,7 @@ pytest.importorskip("onnxruntime")
 
 from agent.robot import nao  # noqa: E402
 from training.config import SprintConfig, StopConfig  # noqa: E402
-from training.envs import SPRINT_START_POSE, SprintEnv, StopEnv, _pose, stop_pose_deg  # noqa: E402
+from training.envs import SPRINT_START_POSE, STEP_S, SprintEnv, StopEnv, _pose, stop_pose_deg  # noqa: E402
 
 
 def _action_for_pose(pose_deg: np.ndarray, robot_type: int = 0) -> np.ndarray:
@@ -165,7 +165,7 @@ def _prelude_targets_s(cfg: StopConfig, draws: int) -> np.ndarray:
     out = []
     for _ in range(draws):
         env._start_preludes(everyone)
-        out.append(env.run_target * 0.06)
+        out.append(env.run_target * STEP_S)
     return np.concatenate(out)
 
 
