@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from agent.worldmodel.rotation import forward_lean_deg
 from evaluation import metrics as M
 from evaluation.policy import BatchPolicy
 from evaluation.recorder import CycleRecorder, Recording
@@ -82,12 +83,6 @@ class Episode:
     early_handover: bool = False
     handover_obs: np.ndarray | None = None
     handover_lean_deg: float = float("nan")
-
-
-def forward_lean_deg(torso_rot: np.ndarray) -> np.ndarray:
-    """Forward lean (deg, + = forward) of torso rotations (N, 3, 3), torso -> world: the
-    elevation below the horizon of the torso's forward (+y) axis."""
-    return -np.degrees(np.arcsin(np.clip(torso_rot[:, 2, 1], -1.0, 1.0)))
 
 
 def _sprint_end_index(rec: Recording, i: int, proto: SprintProtocol) -> tuple[int, str]:

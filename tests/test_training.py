@@ -506,3 +506,34 @@ def test_training_curve_png_from_a_real_run(trained_run: Path, tmp_path: Path):
     assert read_progress(trained_run)["steps"][-1] == 4096
     png = plot_progress(trained_run, tmp_path / "curve.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def _handover_pick(lean_pick_prob: float) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """Slot 0's next robot after a running pool: (picked, ready robots, their leans (deg), their overdue steps)."""
+    from agent.worldmodel.rotation import forward_lean_deg
+
+    cfg = StopConfig(sprint_model="models/sprint_type0.onnx", run_min_s=0.42, run_max_s=1.8, lean_pick_prob=lean_pick_prob)
+    env = StopEnv(0, 2, seed=4, cfg=cfg, pool=8)
+    env.reset(seed=4)
+    for _ in range(12):
+        env._advance(None)
+    old = np.zeros(env.sim.n, bool)
+    old[env.slot_robot[0]] = True
+    env.in_slot[old] = False
+    env._start_preludes(old)
+    ready = np.flatnonzero(~env.in_slot & (env.robot_steps >= env.run_target))
+    lean = forward_lean_deg(env.sim.state.torso_rot[ready])
+    overdue = env.robot_steps[ready] - env.run_target[ready]
+    env._assign(np.array([0]))
+    return int(env.slot_robot[0]), ready, lean, overdue
+
+
+def test_stop_lean_pick_hands_over_the_due_robot_leaning_forward_most():
+    picked, ready, lean, overdue = _handover_pick(1.0)
+    assert ready.size >= 3 and np.ptp(lean) > 1.0  # real sprint preludes, at different phases
+    assert picked == ready[np.argmax(lean)]
+    picked0, ready0, _, overdue0 = _handover_pick(0.0)
+    np.testing.assert_array_equal(ready0, ready)  # same pool: the pick draws after the preludes
+    assert picked0 == ready0[np.argmax(overdue0)] and picked0 != picked  # the lean pick changed the hand-over
+    with pytest.raises(ValueError, match="lean_pick_prob"):
+        StopConfig(lean_pick_prob=-0.1)

@@ -118,10 +118,15 @@ class StopConfig:
     focus_prob: float = 0.0
     focus_min_s: float = 0.0
     focus_max_s: float = 0.0
+    # hard hand-overs: with probability ``lean_pick_prob`` a hand-over takes, of the prelude
+    # robots that are due, the one leaning forward most (the evaluation's stop falls come
+    # from the larger leans) instead of the most overdue; 0 = always the most overdue
+    lean_pick_prob: float = 0.0
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.focus_prob <= 1.0:
-            raise ValueError(f"focus_prob must be in [0, 1], got {self.focus_prob}")
+        for name in ("focus_prob", "lean_pick_prob"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.focus_prob > 0.0 and not (self.run_min_s <= self.focus_min_s <= self.focus_max_s <= self.run_max_s):
             raise ValueError(f"the focus range [{self.focus_min_s}, {self.focus_max_s}] s must lie inside "
                              f"[run_min_s, run_max_s] = [{self.run_min_s}, {self.run_max_s}] s")

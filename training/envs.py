@@ -55,7 +55,8 @@ Start
     As the sprint, then the given sprint policy (ONNX, onnxruntime) runs for a random
     time in [``run_min_s``, ``run_max_s``] (the paper's test range 0.42-1.80 s; with
     probability ``focus_prob`` in [``focus_min_s``, ``focus_max_s``] instead); the
-    stop policy then takes over. The sprint sees its own stored orientation-bias
+    stop policy then takes over (with probability ``lean_pick_prob`` the due prelude
+    robot leaning forward most, else the most overdue one). The sprint sees its own stored orientation-bias
     correction (model metadata), the stop policy ``sim.orientation_bias_deg`` (0 in
     training). The sprint preludes run on extra robots of the same
     world while the env slots are in their stop episodes (see ``StopEnv``), so the
@@ -107,6 +108,7 @@ import gymnasium as gym
 import numpy as np
 
 from agent.robot import nao
+from agent.worldmodel.rotation import forward_lean_deg
 from agent.worldmodel.zpredictor import LinearZPredictor
 from behaviors.keyframe import SPRINT_START_POSE, pose_vector
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash, engine_version
@@ -530,6 +532,10 @@ class StopEnv(_BatchedTaskEnv):
             cand = np.flatnonzero(~self.in_slot)
             due = self.robot_steps[cand] - self.run_target[cand]
             r = int(cand[np.argmax(due)])
+            if self.cfg.lean_pick_prob > 0.0 and self.rng.random() < self.cfg.lean_pick_prob:
+                ready = cand[due >= 0]  # no extra draws when off: runs without it replay exactly
+                if ready.size > 1:
+                    r = int(ready[np.argmax(forward_lean_deg(self.sim.state.torso_rot[ready]))])
             self.early[e] = due.max() < 0
             self.in_slot[r] = True
             self.slot_robot[e] = r

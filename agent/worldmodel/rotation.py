@@ -96,6 +96,12 @@ def wrap_rad(a: np.ndarray) -> np.ndarray:
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def forward_lean_deg(torso_rot: np.ndarray) -> np.ndarray:
+    """Forward lean (deg, + = forward) of torso rotations (N, 3, 3), torso -> world: the
+    elevation below the horizon of the torso's forward (+y) axis."""
+    return -np.degrees(np.arcsin(np.clip(torso_rot[:, 2, 1], -1.0, 1.0)))
+
+
 def tilt_from_gravity(acc: np.ndarray) -> np.ndarray:
     """Smallest rotation (N, 3, 3) torso->world that maps the measured specific force
     (torso frame, +g up at rest) onto world +z; its heading is that of the torso's
