@@ -90,7 +90,8 @@ def _brief(result: dict[str, Any], cmd: str) -> str:
         keys = ("episodes", "falls", "magma_speed_mps", "magma_speed_sd_mps", "speed_28m_mps", "heading_dev_mean_deg",
                 "heading_dev_sd_deg", "flight_fraction", "wall_time_s")
         return "\n".join(f"{k:>22}: {result.get(k)}" for k in keys)
-    lines = [f"episodes {result['episodes']}  falls {result['falls']}  successes {result['successes']}",
+    lines = [f"episodes {result['episodes']}  falls {result['falls']} ({result.get('sprint_falls', 0)} before the hand-over)  "
+             f"successes {result['successes']}",
              "extent_s  max_speed_mps  stop_distance_m  rotation_deg  falls (after s, side)"]
     for r in result["extents"]:
         sides = ", ".join(f"{n} {k}" for k, n in r.get("fall_sides", {}).items())

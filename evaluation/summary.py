@@ -68,6 +68,8 @@ def stop_episode_metrics(ep: Any) -> dict[str, Any]:
                  if fell_in_stop else float("nan"))
     return {
         "fell": bool(ep.fell),
+        # fell while still sprinting: the stop never took over (its falls are the others)
+        "fell_before_handover": bool(ep.fell) and not has_stop,
         "success": bool(ep.success),
         "early_handover": bool(getattr(ep, "early_handover", False)),
         "max_speed_mps": M.max_speed_mps(run_t, run_x, _window_steps(t)),
@@ -139,7 +141,9 @@ def sprint_summary(paper: list[dict[str, Any]], magma: list[dict[str, Any]], lin
 def stop_extent_summary(extent_s: float, eps: list[dict[str, Any]]) -> dict[str, Any]:
     """One row of Fig. 5."""
     row: dict[str, Any] = {"extent_s": round(float(extent_s), 4), "episodes": len(eps),
-                           "falls": int(sum(e["fell"] for e in eps)), "successes": int(sum(e["success"] for e in eps)),
+                           "falls": int(sum(e["fell"] for e in eps)),
+                           "sprint_falls": int(sum(e.get("fell_before_handover", False) for e in eps)),
+                           "successes": int(sum(e["success"] for e in eps)),
                            "early_handovers": int(sum(e.get("early_handover", False) for e in eps))}
     # the falls after the hand-over: times (s, sorted) and sides (forward/left/backward/right)
     row["fall_times_s"] = sorted(round(float(e["fall_after_handover_s"]), 2) for e in eps
@@ -165,6 +169,7 @@ def _sd_key(key: str) -> str:
 def stop_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Totals over the per-extent rows of a stop evaluation, with the rows under ``extents``."""
     return {"episodes": int(sum(r["episodes"] for r in rows)), "falls": int(sum(r["falls"] for r in rows)),
+            "sprint_falls": int(sum(r.get("sprint_falls", 0) for r in rows)),
             "successes": int(sum(r["successes"] for r in rows)), "extents": rows}
 
 

@@ -85,8 +85,9 @@ def test_cli_sprint_and_stop_json_and_plots(models, tmp_path, capsys):
     assert res["mujoco"] == mujoco.__version__
     for key in ("max_speed_mps", "max_speed_sd_mps", "stop_distance_m", "stop_distance_sd_m", "rotation_deg", "rotation_sd_deg", "falls"):
         assert key in res["extents"][0]
-    for r in res["extents"]:  # falls after the hand-over, each with a time and a side
-        assert len(r["fall_times_s"]) == sum(r["fall_sides"].values()) <= r["falls"]
+    for r in res["extents"]:  # falls after the hand-over, each with a time and a side; the rest fell sprinting
+        assert len(r["fall_times_s"]) == sum(r["fall_sides"].values()) == r["falls"] - r["sprint_falls"]
+    assert res["sprint_falls"] == sum(r["sprint_falls"] for r in res["extents"])
     assert (tmp_path / "fig5_stop_sweep.png").is_file()
 
 

@@ -162,5 +162,12 @@ def test_stop_summary_counts_falls_after_the_hand_over_with_time_and_side():
     assert np.isnan(s.stop_episode_metrics(stood)["fall_after_handover_s"])
     row = s.stop_extent_summary(1.0, [e, s.stop_episode_metrics(stood)])
     assert row["falls"] == 1 and row["fall_times_s"] == [1.0] and row["fall_sides"] == {"forward": 1}
+    assert row["sprint_falls"] == 0 and not e["fell_before_handover"]
+    sprinted = SimpleNamespace(**dict(vars(fell), t_s=t[:51], xyz_m=xyz[:51], up_z=up[:51], yaw_deg=np.zeros(51),
+                                      feet_contact=np.ones((51, 2), bool)))  # fell during the run-up: no stop phase
+    pre = s.stop_episode_metrics(sprinted)
+    assert pre["fell_before_handover"] and np.isnan(pre["fall_after_handover_s"])
+    both = s.stop_summary([s.stop_extent_summary(1.0, [e, pre])])
+    assert both["falls"] == 2 and both["sprint_falls"] == 1 and both["extents"][0]["fall_times_s"] == [1.0]
     assert row["handover_tilt_fell_deg"] == pytest.approx(30.0) and row["handover_tilt_stood_deg"] == pytest.approx(0.0, abs=1e-6)
     assert row["handover_tilt_deg"] == pytest.approx(15.0)
