@@ -44,6 +44,11 @@ $PY -m training.plots runs/stop_type0_std docs/img/stop_type0_std_curve.png
 $PY benchmarks/handover_gate.py --sprint-model runs/sprint_type0_explore/sprint_90.5M.onnx \
     --stop-model runs/stop_type0_v3/stop_42.9M_for_90.5M_sprint.onnx --extent 4.0 --phases 5 --episodes 300 \
     --raw benchmarks/handover_gate_v3_42.9M.npz --out benchmarks/handover_gate_v3_42.9M.json > /dev/null  # gait-phase gate
+for s in 0 7; do  # the same gate with the 52.64M stop, two seeds
+  $PY benchmarks/handover_gate.py --sprint-model runs/sprint_type0_explore/sprint_90.5M.onnx \
+      --stop-model runs/stop_type0_std/stop_52.6M_for_90.5M_sprint.onnx --extent 4.0 --phases 5 --episodes 200 --seed $s \
+      --raw benchmarks/handover_gate_std_52.6M_seed$s.npz --out benchmarks/handover_gate_std_52.6M_seed$s.json > /dev/null
+done
 $PY benchmarks/stop_alternatives.py chain --slow models/sprint_type0.onnx --stop models/stop_type0.onnx \
     --slow-steps 0 8 16 --extents 4.0 --out benchmarks/stop_chain.json  # fast sprint -> slow sprint -> stop
 $PY benchmarks/stop_alternatives.py ensemble runs/stop_type0_v3/stop_{42.9M,44.5M,45.7M,46.7M,47.5M}_for_90.5M_sprint.onnx \
