@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.policy.metadata import ModelError
+from agent.worldmodel.rotation import lean_from_up_deg
 from behaviors.base import Behavior, BehaviorContext, BuildOptions, MotorCommand
 from behaviors.beam import BEAM_MODES
 from behaviors.fall import BACK, FRONT, FallDetector
@@ -43,6 +44,10 @@ class Plan:
     target_m: tuple[float, float] | None = None  # team frame
     stop_distance_m: float = 0.8  # sprint hands over to stop this far from the target
     stop_time_s: float = 2.5  # ... or when this little of the run is left
+    # gated hand-over: once a stop is due, sprint on until the world model's forward lean is at
+    # most this (deg), for at most ``stop_gate_max_steps`` policy steps; None = hand over at once
+    stop_gate_lean_deg: float | None = None
+    stop_gate_max_steps: int = 4
     fallback: str = "stand"
 
 
@@ -62,6 +67,7 @@ class Scheduler:
         self._stage = "prepare"  # prepare -> main -> (stop) -> done
         self._beamed_mode: str | None = None
         self._ka_sign = 1.0
+        self._gate_waited = 0  # vision cycles (policy steps) the due stop has waited for the lean gate
         self.history: list[tuple[int, str]] = []  # (cycle, behaviour) at each switch
 
     # --- behaviours ---------------------------------------------------------
@@ -101,6 +107,16 @@ class Scheduler:
         first two observations are 3 cycles apart. Started on another cycle, it would act
         at once and again at the next vision, 1-2 cycles later (counter 1 too early)."""
         return ctx.vision or not getattr(self.behavior(name), "acts_on_vision", False)
+
+    def _gate_open(self, ctx: BehaviorContext) -> bool:
+        """The lean gate of a due stop (checked on the vision cycles it may start on): open when
+        leaning forward at most ``stop_gate_lean_deg`` or after ``stop_gate_max_steps`` of waiting."""
+        gate = self.plan.stop_gate_lean_deg
+        if gate is None or float(lean_from_up_deg(ctx.up_vector())) <= gate \
+                or self._gate_waited >= self.plan.stop_gate_max_steps:
+            return True
+        self._gate_waited += 1
+        return False
 
     def _should_stop(self, ctx: BehaviorContext) -> bool:
         if ctx.time_left_s is not None and ctx.time_left_s <= self.plan.stop_time_s:
@@ -148,7 +164,7 @@ class Scheduler:
             else:
                 return prep
         if self._stage == "main":
-            if main == "sprint" and self._should_stop(ctx) and self._can_start("stop", ctx):
+            if main == "sprint" and self._should_stop(ctx) and self._can_start("stop", ctx) and self._gate_open(ctx):
                 self._stage = "stop"
             elif self.current == main and self.behavior(main).is_finished(ctx):
                 self._stage = "done"

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from evaluation.parallel import run_parallel, split_batches
+from evaluation.summary import first_open_phase
 from training.envs import STEP_S  # one policy step (3 cycles of 20 ms)
 
 #: observation entry of the torso's pitch rate (deg/s; x = right)
@@ -65,8 +66,7 @@ def run_phase_task(task: PhaseTask) -> dict[str, Any]:
 
 def gated_outcome(fell: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(fell, phase) per robot: the first phase (axis 0) where ``ok`` holds, else the last."""
-    k = fell.shape[0]
-    first = np.where(ok.any(axis=0), np.argmax(ok, axis=0), k - 1)
+    first = first_open_phase(ok)
     return fell[first, np.arange(fell.shape[1])], first
 
 

@@ -52,6 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--stop-model", type=Path, required=True)
     t.add_argument("--episodes-per-extent", type=int, default=100)
     t.add_argument("--extents", default="0.42:1.80:0.06", help="a:b:step (inclusive) or a,b,c (s)")
+    t.add_argument("--gate-lean-deg", type=float, default=None,
+                   help="gated hand-over: at the first policy step from the extent whose world-model forward lean "
+                        "is at most this (deg), as agent --stop-gate-lean-deg does (embedded simulator)")
+    t.add_argument("--gate-max-steps", type=int, default=4, help="gated hand-over: policy steps (60 ms) it may wait at most")
     common(t)
     return p
 
@@ -69,6 +73,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     if args.host is not None:
         if randomize:
             raise ValueError("--randomize applies to the embedded simulator only")
+        if args.cmd == "stop" and args.gate_lean_deg is not None:
+            raise ValueError("--gate-lean-deg applies to the embedded simulator only")
         from evaluation import external as X
 
         if args.cmd == "sprint":
@@ -82,7 +88,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
         return E.evaluate_sprint(str(args.model), args.episodes, args.workers, args.batch, args.seed, args.max_time_s,
                                  args.magma_episodes, progress, args.nice, randomize)
     return E.evaluate_stop(str(args.sprint_model), str(args.stop_model), E.parse_extents(args.extents),
-                           args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice, randomize)
+                           args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice, randomize,
+                           args.gate_lean_deg, args.gate_max_steps)
 
 
 def _brief(result: dict[str, Any], cmd: str) -> str:

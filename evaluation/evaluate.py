@@ -66,25 +66,51 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
 
 def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], episodes_per_extent: int = 100,
                   workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0, progress: bool = True,
-                  niceness: int = 0, randomize: dict[str, Any] | None = None) -> dict[str, Any]:
+                  niceness: int = 0, randomize: dict[str, Any] | None = None, gate_lean_deg: float | None = None,
+                  gate_max_steps: int = 4) -> dict[str, Any]:
     """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent
-    (``randomize`` as in ``evaluate_sprint``)."""
+    (``randomize`` as in ``evaluate_sprint``).
+
+    ``gate_lean_deg``: the hand-over is asked for at the extent and happens at the first
+    policy step whose world-model forward lean is at most this (deg), at the latest
+    ``gate_max_steps`` steps later, as the runtime's gated hand-over (``agent.scheduler.Plan``)
+    does. Measured exactly: the same robots are handed over at each of those steps (same
+    seeds, so the same preludes) and each takes its first open step (``summary.gated_episodes``);
+    that costs ``gate_max_steps + 1`` times the simulation."""
+    from training.envs import STEP_S
+
+    if gate_max_steps < 0:
+        raise ValueError(f"gate_max_steps must be >= 0, got {gate_max_steps}")
     rand = _randomize_pairs(randomize)
     load_batch_policy(sprint_model, "sprint")
     meta = load_batch_policy(stop_model, "stop").metadata
-    tasks = []
+    phases = 1 if gate_lean_deg is None else gate_max_steps + 1
+    sizes = split_batches(episodes_per_extent, batch)
+    tasks, where = [], {}
     for i, e in enumerate(extents_s):
-        for j, n in enumerate(split_batches(episodes_per_extent, batch)):
-            tasks.append(StopTask(str(sprint_model), str(stop_model), float(e), n, seed + 100_000 * i + 1000 * j, randomize=rand))
+        for j, n in enumerate(sizes):
+            for k in range(phases):
+                t = StopTask(str(sprint_model), str(stop_model), round(float(e) + k * STEP_S, 4), n, seed + 100_000 * i + 1000 * j,
+                             randomize=rand)
+                tasks.append(t)
+                where[(t.extent_s, t.seed)] = (i, j, k)
     t0 = time.time()
-    per: dict[float, list[dict[str, Any]]] = {float(e): [] for e in extents_s}
+    got: dict[tuple[int, int, int], list[dict[str, Any]]] = {}
     for out in run_parallel(run_task, tasks, workers, progress, niceness):
-        per[out["task"].extent_s].extend(out["episodes"])
-    rows = [S.stop_extent_summary(e, per[float(e)]) for e in extents_s]
+        got[where[(out["task"].extent_s, out["task"].seed)]] = out["episodes"]
+    rows = []
+    for i, e in enumerate(extents_s):
+        eps: list[dict[str, Any]] = []
+        for j in range(len(sizes)):
+            by_phase = [got[(i, j, k)] for k in range(phases)]
+            eps.extend(by_phase[0] if gate_lean_deg is None else S.gated_episodes(by_phase, gate_lean_deg, STEP_S))
+        rows.append(S.stop_extent_summary(e, eps))
     result = S.stop_summary(rows)
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
                    "simulator": "embedded", "mujoco": engine_version(), "wall_time_s": round(time.time() - t0, 1), "seed": seed,
                    "randomization": dict(rand)})
+    if gate_lean_deg is not None:
+        result["gate"] = {"lean_deg": float(gate_lean_deg), "max_steps": int(gate_max_steps)}
     return result
 
 

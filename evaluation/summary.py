@@ -157,6 +157,8 @@ def stop_extent_summary(extent_s: float, eps: list[dict[str, Any]]) -> dict[str,
     # the torso tilt at the hand-over of the episodes that fell and of those that did not (mean, deg)
     for label, group in (("fell", [e for e in eps if e["fell"]]), ("stood", [e for e in eps if not e["fell"]])):
         row[f"handover_tilt_{label}_deg"] = _stats([e["handover_tilt_deg"] for e in group])["mean"] if group else float("nan")
+    if any("gate_delay_s" in e for e in eps):  # a lean-gated hand-over: how late it came (s)
+        row["gate_delay_s"] = _stats([e.get("gate_delay_s", 0.0) for e in eps])["mean"]
     return row
 
 
@@ -164,6 +166,24 @@ def _sd_key(key: str) -> str:
     """``max_speed_mps`` -> ``max_speed_sd_mps``, ``rotation_deg`` -> ``rotation_sd_deg``."""
     stem, unit = key.rsplit("_", 1)
     return f"{stem}_sd_{unit}"
+
+
+def first_open_phase(ok: np.ndarray) -> np.ndarray:
+    """Per robot (axis 1), the first phase (axis 0) where ``ok`` holds, else the last phase."""
+    ok = np.asarray(ok, bool)
+    return np.where(ok.any(axis=0), np.argmax(ok, axis=0), ok.shape[0] - 1)
+
+
+def gated_episodes(by_phase: Sequence[Sequence[dict[str, Any]]], gate_lean_deg: float, step_s: float) -> list[dict[str, Any]]:
+    """A lean-gated hand-over from the same robots handed over at consecutive policy steps.
+
+    ``by_phase[k][r]``: robot ``r``'s stop-episode metrics when handed over ``k`` steps late
+    (same prelude in every phase). Each robot takes the first phase whose hand-over lean
+    (the world model's, ``handover_lean_deg``) is at most ``gate_lean_deg``, else the last
+    one; the chosen metrics gain ``gate_delay_s`` (``k * step_s``)."""
+    lean = np.array([[e["handover_lean_deg"] for e in phase] for phase in by_phase], float)
+    first = first_open_phase(lean <= gate_lean_deg)
+    return [{**by_phase[k][r], "gate_delay_s": float(k * step_s)} for r, k in enumerate(first.tolist())]
 
 
 def stop_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:

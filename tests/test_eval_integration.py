@@ -160,3 +160,25 @@ def test_stop_batch_records_the_world_models_lean_at_the_hand_over():
         assert e.handover_obs is not None and e.handover_obs.shape == (stop.metadata.obs_dim,)
         assert e.handover_lean_deg > 5.0
         assert e.handover_lean_deg == pytest.approx(tilt_deg, abs=4.0)
+
+
+def test_gated_stop_takes_each_robots_first_open_hand_over():
+    """The lean gate, on the shipped pair: never open -> every robot hands over ``gate_max_steps``
+    late, i.e. exactly the ungated episodes of the later extent (same seeds); always open -> the
+    ungated result."""
+    from evaluation.evaluate import evaluate_stop
+
+    args = dict(sprint_model="models/sprint_type0.onnx", stop_model="models/stop_type0.onnx", episodes_per_extent=2, workers=1,
+                progress=False)
+    plain = evaluate_stop(extents_s=[0.42], **args)
+    late = evaluate_stop(extents_s=[0.54], **args)
+    shut = evaluate_stop(extents_s=[0.42], gate_lean_deg=-90.0, gate_max_steps=2, **args)
+    wide = evaluate_stop(extents_s=[0.42], gate_lean_deg=90.0, gate_max_steps=2, **args)
+    assert shut["gate"] == {"lean_deg": -90.0, "max_steps": 2} and "gate" not in plain
+    assert shut["extents"][0]["gate_delay_s"] == pytest.approx(0.12) and wide["extents"][0]["gate_delay_s"] == 0.0
+    for gated, ref in ((shut, late), (wide, plain)):
+        for key in ("falls", "stop_distance_m", "rotation_deg", "max_speed_mps", "handover_tilt_deg"):
+            assert gated["extents"][0][key] == pytest.approx(ref["extents"][0][key]), key
+    assert plain["extents"][0]["max_speed_mps"] != pytest.approx(late["extents"][0]["max_speed_mps"])  # the phases differ
+    with pytest.raises(ValueError, match="gate_max_steps"):
+        evaluate_stop(extents_s=[0.42], gate_lean_deg=10.0, gate_max_steps=-1, **args)

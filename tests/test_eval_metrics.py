@@ -171,3 +171,14 @@ def test_stop_summary_counts_falls_after_the_hand_over_with_time_and_side():
     assert both["falls"] == 2 and both["sprint_falls"] == 1 and both["extents"][0]["fall_times_s"] == [1.0]
     assert row["handover_tilt_fell_deg"] == pytest.approx(30.0) and row["handover_tilt_stood_deg"] == pytest.approx(0.0, abs=1e-6)
     assert row["handover_tilt_deg"] == pytest.approx(15.0)
+
+
+def test_gated_episodes_take_each_robots_first_open_phase():
+    from evaluation import summary as s
+
+    lean = [[30.0, 20.0, 40.0], [25.0, 35.0, 41.0], [10.0, 10.0, 42.0]]  # phase k, robot r
+    by_phase = [[{"handover_lean_deg": v, "phase": k} for v in row] for k, row in enumerate(lean)]
+    got = s.gated_episodes(by_phase, 26.0, 0.06)
+    assert [e["phase"] for e in got] == [1, 0, 2]  # robot 2 never opens: the last phase
+    assert [e["gate_delay_s"] for e in got] == pytest.approx([0.06, 0.0, 0.12])
+    np.testing.assert_array_equal(s.first_open_phase(np.array(lean) <= 26.0), [1, 0, 2])

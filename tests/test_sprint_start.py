@@ -79,3 +79,34 @@ def test_scheduler_starts_learned_behaviours_on_vision_cycles():
     assert not sched._can_start("sprint", _ctx(robot, np.zeros(len(robot.joint_names)), vision=False))
     assert sched._can_start("sprint", _ctx(robot, np.zeros(len(robot.joint_names)), vision=True))
     assert sched._can_start("stand", _ctx(robot, np.zeros(len(robot.joint_names)), vision=False))
+
+
+def test_sprint_hands_over_to_stop_through_the_lean_gate():
+    """With ``stop_gate_lean_deg`` a due stop waits, sprinting, for a vision cycle whose world-model
+    forward lean is at most the gate, for at most ``stop_gate_max_steps`` of them."""
+    import math
+
+    from agent.scheduler import Plan, Scheduler
+    from agent.worldmodel.rotation import forward_lean_deg, lean_from_up_deg
+    from behaviors.registry import create_registry
+
+    robot = nao(0)
+
+    def due(lean_deg: float, cycle: int) -> BehaviorContext:  # the run is over: a stop is due
+        up = np.array([0.0, -math.sin(math.radians(lean_deg)), math.cos(math.radians(lean_deg))])
+        return BehaviorContext(robot=robot, cycle=cycle, time_s=0.0, play_mode="PlayOn", joint_deg=np.zeros(len(robot.joint_names)),
+                               vision=True, up_torso=up, time_left_s=0.0)
+
+    rot = np.eye(3)[None].copy()
+    rot[0, 2] = [0.0, -math.sin(math.radians(30.0)), math.cos(math.radians(30.0))]
+    assert float(lean_from_up_deg(rot[0, 2])) == pytest.approx(30.0) == float(forward_lean_deg(rot)[0])
+
+    def run(plan: Plan, leans: list[float]) -> list[str]:
+        sched = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot), plan)
+        sched._stage = "main"  # past the start pose, sprinting
+        return [sched._play(due(lean, 3 * i)) for i, lean in enumerate(leans)]
+
+    assert run(Plan(behavior="sprint"), [35.0]) == ["stop"]  # no gate: at once
+    gated = Plan(behavior="sprint", stop_gate_lean_deg=26.0, stop_gate_max_steps=4)
+    assert run(gated, [35.0, 30.0, 25.0]) == ["sprint", "sprint", "stop"]
+    assert run(gated, [35.0] * 6)[:5] == ["sprint"] * 4 + ["stop"]  # waits at most 4 policy steps

@@ -99,7 +99,13 @@ def wrap_rad(a: np.ndarray) -> np.ndarray:
 def forward_lean_deg(torso_rot: np.ndarray) -> np.ndarray:
     """Forward lean (deg, + = forward) of torso rotations (N, 3, 3), torso -> world: the
     elevation below the horizon of the torso's forward (+y) axis."""
-    return -np.degrees(np.arcsin(np.clip(torso_rot[:, 2, 1], -1.0, 1.0)))
+    return lean_from_up_deg(torso_rot[:, 2, :])
+
+
+def lean_from_up_deg(up_torso: np.ndarray) -> np.ndarray:
+    """Forward lean (deg, + = forward) from world up in the torso frame (..., 3), unit: the
+    row 2 of the torso -> world rotation (``forward_lean_deg``)."""
+    return -np.degrees(np.arcsin(np.clip(np.asarray(up_torso)[..., 1], -1.0, 1.0)))
 
 
 def tilt_from_gravity(acc: np.ndarray) -> np.ndarray:
