@@ -58,6 +58,9 @@ def add_player_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stop-gate-lean-deg", type=float, default=None,
                    help="hand over from sprint to stop only when leaning forward at most this (deg), waiting at most "
                         "4 policy steps (default: at once)")
+    p.add_argument("--stop-gate-acc-y", type=float, default=None,
+                   help="with --stop-gate-lean-deg: also wait while the accelerometer's forward (torso y) value is above "
+                        "this (m/s^2)")
     p.add_argument("--seconds", type=float, default=10.0, help="run length in simulation seconds (0: until GameOver)")
     p.add_argument("--models-dir", type=Path, default=None, help="policy folder (default models/)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -117,7 +120,8 @@ def run_player(args: argparse.Namespace) -> dict[str, Any]:
             target = tuple(args.target) if args.target else None
             behavior = ALIASES.get(args.behavior, args.behavior)
             loop = build_loop(robot, init, behavior=behavior, target_m=target, formation_m=formation,
-                              models_dir=args.models_dir, stop_gate_lean_deg=args.stop_gate_lean_deg)
+                              models_dir=args.models_dir, stop_gate_lean_deg=args.stop_gate_lean_deg,
+                              stop_gate_acc_y_mps2=args.stop_gate_acc_y)
             hook = None
             if embedded:
                 trainer = TrainerConnection(host, server.monitor_port, retries=10)

@@ -48,6 +48,8 @@ class Plan:
     # most this (deg), for at most ``stop_gate_max_steps`` policy steps; None = hand over at once
     stop_gate_lean_deg: float | None = None
     stop_gate_max_steps: int = 4
+    # ... and (if set) until the accelerometer's forward (torso y) value is at most this (m/s^2)
+    stop_gate_acc_y_mps2: float | None = None
     fallback: str = "stand"
 
 
@@ -109,11 +111,13 @@ class Scheduler:
         return ctx.vision or not getattr(self.behavior(name), "acts_on_vision", False)
 
     def _gate_open(self, ctx: BehaviorContext) -> bool:
-        """The lean gate of a due stop (checked on the vision cycles it may start on): open when
-        leaning forward at most ``stop_gate_lean_deg`` or after ``stop_gate_max_steps`` of waiting."""
-        gate = self.plan.stop_gate_lean_deg
-        if gate is None or float(lean_from_up_deg(ctx.up_vector())) <= gate \
-                or self._gate_waited >= self.plan.stop_gate_max_steps:
+        """The gate of a due stop (checked on the vision cycles it may start on): open when leaning
+        forward at most ``stop_gate_lean_deg`` (with the forward specific force at most
+        ``stop_gate_acc_y_mps2``, if set) or after ``stop_gate_max_steps`` of waiting."""
+        gate, acc_max = self.plan.stop_gate_lean_deg, self.plan.stop_gate_acc_y_mps2
+        if gate is None or self._gate_waited >= self.plan.stop_gate_max_steps:
+            return True
+        if float(lean_from_up_deg(ctx.up_vector())) <= gate and (acc_max is None or float(ctx.acc_mps2[1]) <= acc_max):
             return True
         self._gate_waited += 1
         return False

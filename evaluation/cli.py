@@ -56,6 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gated hand-over: at the first policy step from the extent whose world-model forward lean "
                         "is at most this (deg), as agent --stop-gate-lean-deg does (embedded simulator)")
     t.add_argument("--gate-max-steps", type=int, default=4, help="gated hand-over: policy steps (60 ms) it may wait at most")
+    t.add_argument("--gate-acc-y", type=float, default=None,
+                   help="gated hand-over: also wait while the accelerometer's forward (torso y) value is above this (m/s^2)")
     common(t)
     return p
 
@@ -89,7 +91,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                                  args.magma_episodes, progress, args.nice, randomize)
     return E.evaluate_stop(str(args.sprint_model), str(args.stop_model), E.parse_extents(args.extents),
                            args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice, randomize,
-                           args.gate_lean_deg, args.gate_max_steps)
+                           args.gate_lean_deg, args.gate_max_steps, args.gate_acc_y)
 
 
 def _brief(result: dict[str, Any], cmd: str) -> str:

@@ -83,6 +83,7 @@ class Episode:
     early_handover: bool = False
     handover_obs: np.ndarray | None = None
     handover_lean_deg: float = float("nan")
+    handover_acc_y_mps2: float = float("nan")  # the world model's forward specific force then (torso y)
 
 
 def _sprint_end_index(rec: Recording, i: int, proto: SprintProtocol) -> tuple[int, str]:
@@ -169,6 +170,7 @@ def run_stop_batch(sprint: BatchPolicy, stop: BatchPolicy, n: int, seed: int, ex
     early = np.asarray(getattr(env, "early", np.zeros(n, bool))).copy()
     obs0 = np.asarray(obs).copy()
     lean0 = forward_lean_deg(env.sim.state.torso_rot[slot_robot])
+    acc_y0 = np.asarray(env.sim.state.acc_mps2)[slot_robot, 1].copy()
     max_steps = int(round(limit_s / STEP_S))
     done = np.zeros(n, bool)
     success = np.zeros(n, bool)
@@ -204,6 +206,7 @@ def run_stop_batch(sprint: BatchPolicy, stop: BatchPolicy, n: int, seed: int, ex
         reason = "fall" if fell_any[i] else ("success" if success[i] else "time")
         out.append(Episode(d["t_s"], d["xyz_m"], d["up_z"], d["yaw_deg"], d["feet_contact"], bool(fell_any[i]), reason,
                            handover=handover, success=bool(success[i]), early_handover=bool(early[i]),
-                           handover_obs=obs0[i], handover_lean_deg=float(lean0[i])))
+                           handover_obs=obs0[i], handover_lean_deg=float(lean0[i]),
+                           handover_acc_y_mps2=float(acc_y0[i])))
     env.close()
     return out

@@ -67,13 +67,14 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
 def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], episodes_per_extent: int = 100,
                   workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0, progress: bool = True,
                   niceness: int = 0, randomize: dict[str, Any] | None = None, gate_lean_deg: float | None = None,
-                  gate_max_steps: int = 4) -> dict[str, Any]:
+                  gate_max_steps: int = 4, gate_acc_y_mps2: float | None = None) -> dict[str, Any]:
     """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent
     (``randomize`` as in ``evaluate_sprint``).
 
     ``gate_lean_deg``: the hand-over is asked for at the extent and happens at the first
     policy step whose world-model forward lean is at most this (deg), at the latest
-    ``gate_max_steps`` steps later, as the runtime's gated hand-over (``agent.scheduler.Plan``)
+    ``gate_max_steps`` steps later (and, with ``gate_acc_y_mps2``, whose forward specific
+    force is at most this, m/s^2), as the runtime's gated hand-over (``agent.scheduler.Plan``)
     does. Measured exactly: the same robots are handed over at each of those steps (same
     seeds, so the same preludes) and each takes its first open step (``summary.gated_episodes``);
     that costs ``gate_max_steps + 1`` times the simulation."""
@@ -103,14 +104,15 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
         eps: list[dict[str, Any]] = []
         for j in range(len(sizes)):
             by_phase = [got[(i, j, k)] for k in range(phases)]
-            eps.extend(by_phase[0] if gate_lean_deg is None else S.gated_episodes(by_phase, gate_lean_deg, STEP_S))
+            eps.extend(by_phase[0] if gate_lean_deg is None else S.gated_episodes(by_phase, gate_lean_deg, STEP_S, gate_acc_y_mps2))
         rows.append(S.stop_extent_summary(e, eps))
     result = S.stop_summary(rows)
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
                    "simulator": "embedded", "mujoco": engine_version(), "wall_time_s": round(time.time() - t0, 1), "seed": seed,
                    "randomization": dict(rand)})
     if gate_lean_deg is not None:
-        result["gate"] = {"lean_deg": float(gate_lean_deg), "max_steps": int(gate_max_steps)}
+        result["gate"] = {"lean_deg": float(gate_lean_deg), "max_steps": int(gate_max_steps),
+                          "acc_y_mps2": None if gate_acc_y_mps2 is None else float(gate_acc_y_mps2)}
     return result
 
 

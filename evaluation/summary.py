@@ -82,6 +82,8 @@ def stop_episode_metrics(ep: Any) -> dict[str, Any]:
         "handover_tilt_deg": float(np.degrees(np.arccos(np.clip(ep.up_z[h], -1.0, 1.0)))),
         # the world model's forward lean then (what a match agent knows; nan over TCP)
         "handover_lean_deg": float(getattr(ep, "handover_lean_deg", float("nan"))),
+        # and its accelerometer's forward (torso y) specific force (m/s^2; nan over TCP)
+        "handover_acc_y_mps2": float(getattr(ep, "handover_acc_y_mps2", float("nan"))),
         # falls after the hand-over (the episode ends at the fall): when, and which way
         "fall_after_handover_s": stop_time_s if fell_in_stop else float("nan"),
         "fall_side": M.fall_side(direction),
@@ -174,15 +176,22 @@ def first_open_phase(ok: np.ndarray) -> np.ndarray:
     return np.where(ok.any(axis=0), np.argmax(ok, axis=0), ok.shape[0] - 1)
 
 
-def gated_episodes(by_phase: Sequence[Sequence[dict[str, Any]]], gate_lean_deg: float, step_s: float) -> list[dict[str, Any]]:
-    """A lean-gated hand-over from the same robots handed over at consecutive policy steps.
+def gated_episodes(by_phase: Sequence[Sequence[dict[str, Any]]], gate_lean_deg: float, step_s: float,
+                   gate_acc_y_mps2: float | None = None) -> list[dict[str, Any]]:
+    """A gated hand-over from the same robots handed over at consecutive policy steps.
 
     ``by_phase[k][r]``: robot ``r``'s stop-episode metrics when handed over ``k`` steps late
     (same prelude in every phase). Each robot takes the first phase whose hand-over lean
-    (the world model's, ``handover_lean_deg``) is at most ``gate_lean_deg``, else the last
-    one; the chosen metrics gain ``gate_delay_s`` (``k * step_s``)."""
-    lean = np.array([[e["handover_lean_deg"] for e in phase] for phase in by_phase], float)
-    first = first_open_phase(lean <= gate_lean_deg)
+    (the world model's, ``handover_lean_deg``) is at most ``gate_lean_deg`` (and, if given,
+    whose forward specific force ``handover_acc_y_mps2`` is at most ``gate_acc_y_mps2``),
+    else the last one; the chosen metrics gain ``gate_delay_s`` (``k * step_s``)."""
+    def field(key: str) -> np.ndarray:
+        return np.array([[e[key] for e in phase] for phase in by_phase], float)
+
+    ok = field("handover_lean_deg") <= gate_lean_deg
+    if gate_acc_y_mps2 is not None:
+        ok &= field("handover_acc_y_mps2") <= gate_acc_y_mps2
+    first = first_open_phase(ok)
     return [{**by_phase[k][r], "gate_delay_s": float(k * step_s)} for r, k in enumerate(first.tolist())]
 
 

@@ -92,21 +92,24 @@ def test_sprint_hands_over_to_stop_through_the_lean_gate():
 
     robot = nao(0)
 
-    def due(lean_deg: float, cycle: int) -> BehaviorContext:  # the run is over: a stop is due
+    def due(lean_deg: float, cycle: int, acc_y: float = -5.0) -> BehaviorContext:  # the run is over: a stop is due
         up = np.array([0.0, -math.sin(math.radians(lean_deg)), math.cos(math.radians(lean_deg))])
         return BehaviorContext(robot=robot, cycle=cycle, time_s=0.0, play_mode="PlayOn", joint_deg=np.zeros(len(robot.joint_names)),
-                               vision=True, up_torso=up, time_left_s=0.0)
+                               acc_mps2=np.array([0.0, acc_y, 9.0]), vision=True, up_torso=up, time_left_s=0.0)
 
     rot = np.eye(3)[None].copy()
     rot[0, 2] = [0.0, -math.sin(math.radians(30.0)), math.cos(math.radians(30.0))]
     assert float(lean_from_up_deg(rot[0, 2])) == pytest.approx(30.0) == float(forward_lean_deg(rot)[0])
 
-    def run(plan: Plan, leans: list[float]) -> list[str]:
+    def run(plan: Plan, leans: list[float], accs: list[float] | None = None) -> list[str]:
         sched = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot), plan)
         sched._stage = "main"  # past the start pose, sprinting
-        return [sched._play(due(lean, 3 * i)) for i, lean in enumerate(leans)]
+        accs = accs or [-5.0] * len(leans)
+        return [sched._play(due(lean, 3 * i, acc)) for i, (lean, acc) in enumerate(zip(leans, accs))]
 
     assert run(Plan(behavior="sprint"), [35.0]) == ["stop"]  # no gate: at once
     gated = Plan(behavior="sprint", stop_gate_lean_deg=26.0, stop_gate_max_steps=4)
     assert run(gated, [35.0, 30.0, 25.0]) == ["sprint", "sprint", "stop"]
     assert run(gated, [35.0] * 6)[:5] == ["sprint"] * 4 + ["stop"]  # waits at most 4 policy steps
+    both = Plan(behavior="sprint", stop_gate_lean_deg=26.0, stop_gate_acc_y_mps2=0.0)
+    assert run(both, [20.0, 20.0, 20.0], [4.4, 1.0, -3.0]) == ["sprint", "sprint", "stop"]  # a foot strike's push waits too
