@@ -175,7 +175,7 @@ def test_gated_stop_takes_each_robots_first_open_hand_over():
     shut = evaluate_stop(extents_s=[0.42], gate_lean_deg=-90.0, gate_max_steps=2, **args)
     wide = evaluate_stop(extents_s=[0.42], gate_lean_deg=90.0, gate_max_steps=2, **args)
     pushed = evaluate_stop(extents_s=[0.42], gate_lean_deg=90.0, gate_max_steps=2, gate_acc_y_mps2=-1e3, **args)  # acc never low
-    assert shut["gate"] == {"lean_deg": -90.0, "max_steps": 2} and "gate" not in plain
+    assert shut["gate"] == {"lean_deg": -90.0, "max_steps": 2, "acc_y_mps2": None} and "gate" not in plain
     assert shut["extents"][0]["gate_delay_s"] == pytest.approx(0.12) and wide["extents"][0]["gate_delay_s"] == 0.0
     for gated, ref in ((shut, late), (wide, plain), (pushed, late)):
         for key in ("falls", "stop_distance_m", "rotation_deg", "max_speed_mps", "handover_tilt_deg"):
