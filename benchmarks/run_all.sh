@@ -49,6 +49,21 @@ for s in 0 7; do  # the same gate with the 52.64M stop, two seeds
       --stop-model runs/stop_type0_std/stop_52.6M_for_90.5M_sprint.onnx --extent 4.0 --phases 5 --episodes 200 --seed $s \
       --raw benchmarks/handover_gate_std_52.6M_seed$s.npz --out benchmarks/handover_gate_std_52.6M_seed$s.json > /dev/null
 done
+$PY benchmarks/handover_gate.py --sprint-model runs/sprint_type0_explore/sprint_90.5M.onnx \
+    --stop-model runs/stop_type0_std/stop_52.6M_for_90.5M_sprint.onnx --extent 1.08 --phases 6 --episodes 50 \
+    --raw benchmarks/handover_gate_std_52.6M_run-up_1.08.npz --out benchmarks/handover_gate_std_52.6M_run-up_1.08.json > /dev/null
+S90=runs/sprint_type0_explore/sprint_90.5M.onnx; S52=runs/stop_type0_std/stop_52.6M_for_90.5M_sprint.onnx
+G52=benchmarks/eval_stop_type0_std_52.6M_vs_90.5M_gate26acc0; GATE="--gate-lean-deg 26 --gate-acc-y 0 --workers 2 --no-progress"
+for s in 7 0; do  # the gated hand-over: lean <= 26 deg and forward specific force <= 0
+  $BIN/agent-eval stop --sprint-model $S90 --stop-model $S52 --extents 4.0 --episodes-per-extent 100 --seed $s $GATE \
+      --out ${G52}_top_seed$s.json > /dev/null
+done
+for s in 0 1; do
+  $BIN/agent-eval stop --sprint-model $S90 --stop-model $S52 --extents 0.42:1.80:0.06 --episodes-per-extent 10 --seed $s $GATE \
+      --out ${G52}_sweep_seed$s.json > /dev/null
+done
+$BIN/agent-eval stop --sprint-model $S90 --stop-model $S52 --extents 4.0:4.24:0.06 --episodes-per-extent 100 --seed 0 $GATE \
+    --out ${G52}_gaitperiod.json > /dev/null
 $PY benchmarks/stop_alternatives.py chain --slow models/sprint_type0.onnx --stop models/stop_type0.onnx \
     --slow-steps 0 8 16 --extents 4.0 --out benchmarks/stop_chain.json  # fast sprint -> slow sprint -> stop
 $PY benchmarks/stop_alternatives.py ensemble runs/stop_type0_v3/stop_{42.9M,44.5M,45.7M,46.7M,47.5M}_for_90.5M_sprint.onnx \
