@@ -45,7 +45,8 @@ class Plan:
     stop_distance_m: float = 0.8  # sprint hands over to stop this far from the target
     stop_time_s: float = 2.5  # ... or when this little of the run is left
     # gated hand-over: once a stop is due, sprint on until the world model's forward lean is at
-    # most this (deg), for at most ``stop_gate_max_steps`` policy steps; None = hand over at once
+    # most this (deg), for at most ``stop_gate_max_steps`` policy steps; None = the gate the stop
+    # model's metadata records (``handover_gate_*``), if any, else hand over at once
     stop_gate_lean_deg: float | None = None
     stop_gate_max_steps: int = 4
     # ... and (if set) until the accelerometer's forward (torso y) value is at most this (m/s^2)
@@ -110,11 +111,19 @@ class Scheduler:
         at once and again at the next vision, 1-2 cycles later (counter 1 too early)."""
         return ctx.vision or not getattr(self.behavior(name), "acts_on_vision", False)
 
+    def stop_gate(self) -> tuple[float | None, float | None]:
+        """(lean deg, forward specific force m/s^2) of the hand-over gate: the plan's if it sets a
+        lean, else the one the stop model's metadata records with it (None, None: no gate)."""
+        if self.plan.stop_gate_lean_deg is not None:
+            return self.plan.stop_gate_lean_deg, self.plan.stop_gate_acc_y_mps2
+        meta = getattr(getattr(self.behavior("stop"), "policy", None), "metadata", None)
+        return (getattr(meta, "handover_gate_lean_deg", None), getattr(meta, "handover_gate_acc_y_mps2", None))
+
     def _gate_open(self, ctx: BehaviorContext) -> bool:
         """The gate of a due stop (checked on the vision cycles it may start on): open when leaning
         forward at most ``stop_gate_lean_deg`` (with the forward specific force at most
         ``stop_gate_acc_y_mps2``, if set) or after ``stop_gate_max_steps`` of waiting."""
-        gate, acc_max = self.plan.stop_gate_lean_deg, self.plan.stop_gate_acc_y_mps2
+        gate, acc_max = self.stop_gate()
         if gate is None or self._gate_waited >= self.plan.stop_gate_max_steps:
             return True
         if float(lean_from_up_deg(ctx.up_vector())) <= gate and (acc_max is None or float(ctx.acc_mps2[1]) <= acc_max):

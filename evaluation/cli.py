@@ -54,8 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--extents", default="0.42:1.80:0.06", help="a:b:step (inclusive) or a,b,c (s)")
     t.add_argument("--gate-lean-deg", type=float, default=None,
                    help="gated hand-over: at the first policy step from the extent whose world-model forward lean "
-                        "is at most this (deg), as agent --stop-gate-lean-deg does (embedded simulator)")
+                        "is at most this (deg), as agent --stop-gate-lean-deg does (embedded simulator; default: the "
+                        "gate stored in the stop model, if any)")
     t.add_argument("--gate-max-steps", type=int, default=4, help="gated hand-over: policy steps (60 ms) it may wait at most")
+    t.add_argument("--no-gate", action="store_true", help="hand over at the extent even if the stop model records a gate")
     t.add_argument("--gate-acc-y", type=float, default=None,
                    help="gated hand-over: also wait while the accelerometer's forward (torso y) value is above this (m/s^2)")
     common(t)
@@ -91,7 +93,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                                  args.magma_episodes, progress, args.nice, randomize)
     return E.evaluate_stop(str(args.sprint_model), str(args.stop_model), E.parse_extents(args.extents),
                            args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice, randomize,
-                           args.gate_lean_deg, args.gate_max_steps, args.gate_acc_y)
+                           args.gate_lean_deg, args.gate_max_steps, args.gate_acc_y, not args.no_gate)
 
 
 def _brief(result: dict[str, Any], cmd: str) -> str:

@@ -67,7 +67,7 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
 def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], episodes_per_extent: int = 100,
                   workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0, progress: bool = True,
                   niceness: int = 0, randomize: dict[str, Any] | None = None, gate_lean_deg: float | None = None,
-                  gate_max_steps: int = 4, gate_acc_y_mps2: float | None = None) -> dict[str, Any]:
+                  gate_max_steps: int = 4, gate_acc_y_mps2: float | None = None, model_gate: bool = True) -> dict[str, Any]:
     """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent
     (``randomize`` as in ``evaluate_sprint``).
 
@@ -77,7 +77,8 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     force is at most this, m/s^2), as the runtime's gated hand-over (``agent.scheduler.Plan``)
     does. Measured exactly: the same robots are handed over at each of those steps (same
     seeds, so the same preludes) and each takes its first open step (``summary.gated_episodes``);
-    that costs ``gate_max_steps + 1`` times the simulation."""
+    that costs ``gate_max_steps + 1`` times the simulation. Without ``gate_lean_deg`` the gate
+    the stop model's metadata records (``handover_gate_*``) applies unless ``model_gate`` is False."""
     from training.envs import STEP_S
 
     if gate_max_steps < 0:
@@ -85,6 +86,8 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     rand = _randomize_pairs(randomize)
     load_batch_policy(sprint_model, "sprint")
     meta = load_batch_policy(stop_model, "stop").metadata
+    if gate_lean_deg is None and model_gate:  # the gate stored with the stop model, as the runtime uses it
+        gate_lean_deg, gate_acc_y_mps2 = meta.handover_gate_lean_deg, meta.handover_gate_acc_y_mps2
     phases = 1 if gate_lean_deg is None else gate_max_steps + 1
     sizes = split_batches(episodes_per_extent, batch)
     tasks, where = [], {}

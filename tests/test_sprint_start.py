@@ -113,3 +113,27 @@ def test_sprint_hands_over_to_stop_through_the_lean_gate():
     assert run(gated, [35.0] * 6)[:5] == ["sprint"] * 4 + ["stop"]  # waits at most 4 policy steps
     both = Plan(behavior="sprint", stop_gate_lean_deg=26.0, stop_gate_acc_y_mps2=0.0)
     assert run(both, [20.0, 20.0, 20.0], [4.4, 1.0, -3.0]) == ["sprint", "sprint", "stop"]  # a foot strike's push waits too
+
+
+def test_the_stop_model_carries_its_hand_over_gate(tmp_path):
+    """A gate stored in the stop model's metadata applies unless the plan sets one; models without
+    one (older files) load with none."""
+    import shutil
+
+    from agent.policy.onnx_policy import load_policy, update_metadata
+    from agent.scheduler import Plan, Scheduler
+    from behaviors.registry import create_registry
+
+    robot = nao(0)
+    for name in ("sprint_type0.onnx", "stop_type0.onnx"):
+        shutil.copy(f"models/{name}", tmp_path / name)
+    plain = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot, models_dir=tmp_path), Plan(behavior="sprint"))
+    if not plain.available("stop"):
+        pytest.skip("no stop model in models/")
+    assert plain.stop_gate() == (None, None)
+    meta = update_metadata(tmp_path / "stop_type0.onnx", handover_gate_lean_deg=26.0, handover_gate_acc_y_mps2=0.0)
+    assert load_policy(tmp_path / "stop_type0.onnx", robot, behavior="stop").metadata == meta
+    stored = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot, models_dir=tmp_path), Plan(behavior="sprint"))
+    assert stored.stop_gate() == (26.0, 0.0)
+    mine = Plan(behavior="sprint", stop_gate_lean_deg=30.0)
+    assert Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot, models_dir=tmp_path), mine).stop_gate() == (30.0, None)

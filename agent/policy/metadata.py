@@ -34,6 +34,11 @@ class PolicyMetadata:
     orientation_bias_deg: float = 0.0  # added to the orientation observation (paper §4.1)
     physics_hash: str = ""  # simulator physics configuration it was trained with
     zpredictor: str = ""  # file name (in the model's folder) of the z-predictor it was trained with
+    # stop models: the hand-over gate measured with them (``agent.scheduler.Plan``): once a stop is
+    # due the sprint goes on until the forward lean is at most this (deg) ...
+    handover_gate_lean_deg: float | None = None
+    # ... and the accelerometer's forward (torso y) value at most this (m/s^2); None = no such term
+    handover_gate_acc_y_mps2: float | None = None
     training: dict = field(default_factory=dict)  # command, steps, wall time, seed, ...
     format: str = FORMAT
 
@@ -65,6 +70,8 @@ class PolicyMetadata:
                     kwargs[f.name] = int(raw)
                 elif f.name in ("k", "orientation_bias_deg"):
                     kwargs[f.name] = float(raw)
+                elif f.name in ("handover_gate_lean_deg", "handover_gate_acc_y_mps2"):
+                    kwargs[f.name] = None if raw in ("", "None") else float(raw)
                 else:
                     kwargs[f.name] = raw
             except (ValueError, TypeError) as e:
