@@ -57,7 +57,7 @@ def add_player_options(p: argparse.ArgumentParser) -> None:
                    help="beam position in BeforeKickOff (default -14 0 0)")
     p.add_argument("--stop-gate-lean-deg", type=float, default=None,
                    help="hand over from sprint to stop only when leaning forward at most this (deg), waiting at most "
-                        "4 policy steps (default: the gate stored in the stop model, if any, else at once)")
+                        "4 policy steps (default: the gate stored in the stop model, if any, else at once; inf: no gate)")
     p.add_argument("--stop-gate-acc-y", type=float, default=None,
                    help="with --stop-gate-lean-deg: also wait while the accelerometer's forward (torso y) value is above "
                         "this (m/s^2)")

@@ -46,7 +46,7 @@ class Plan:
     stop_time_s: float = 2.5  # ... or when this little of the run is left
     # gated hand-over: once a stop is due, sprint on until the world model's forward lean is at
     # most this (deg), for at most ``stop_gate_max_steps`` policy steps; None = the gate the stop
-    # model's metadata records (``handover_gate_*``), if any, else hand over at once
+    # model's metadata records (``handover_gate_*``), if any, else hand over at once; inf = no gate
     stop_gate_lean_deg: float | None = None
     stop_gate_max_steps: int = 4
     # ... and (if set) until the accelerometer's forward (torso y) value is at most this (m/s^2)

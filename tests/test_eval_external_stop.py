@@ -62,7 +62,8 @@ def test_stop_sweep_on_a_server_with_mypos(monkeypatch, capsys):
         fallen = M.is_fallen(ep.xyz_m[:, 2], ep.up_z)
         assert not fallen[:-1].any() and ep.fell == bool(fallen[-1])  # ends at the first fallen sample, if any
         if not ep.fell:
-            assert ep.handover == round(extent / 0.06)  # the scheduler handed over after the extent
+            # the scheduler handed over after the extent, through the gate the shipped stop records (<= 4 steps late)
+            assert round(extent / 0.06) <= ep.handover <= round(extent / 0.06) + 4
             assert ep.success or ep.t_s[-1] - ep.t_s[ep.handover] >= 6.0 - 0.07
         fell += ep.fell
         assert math.isfinite(ep.xyz_m[-1, 0])

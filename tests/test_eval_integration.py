@@ -169,7 +169,7 @@ def test_gated_stop_takes_each_robots_first_open_hand_over():
     from evaluation.evaluate import evaluate_stop
 
     args = dict(sprint_model="models/sprint_type0.onnx", stop_model="models/stop_type0.onnx", episodes_per_extent=2, workers=1,
-                progress=False)
+                progress=False, model_gate=False)  # plain = at the extent, whatever the shipped stop records
     plain = evaluate_stop(extents_s=[0.42], **args)
     late = evaluate_stop(extents_s=[0.54], **args)
     shut = evaluate_stop(extents_s=[0.42], gate_lean_deg=-90.0, gate_max_steps=2, **args)
@@ -193,11 +193,11 @@ def test_stop_evaluation_uses_the_gate_stored_with_the_stop_model(tmp_path):
 
     stop = tmp_path / "stop_type0.onnx"
     shutil.copy("models/stop_type0.onnx", stop)
-    update_metadata(stop, handover_gate_lean_deg=-90.0)  # never open: one step late
+    update_metadata(stop, handover_gate_lean_deg=-90.0, handover_gate_acc_y_mps2=None)  # never open: one step late
     args = dict(sprint_model="models/sprint_type0.onnx", extents_s=[0.42], episodes_per_extent=2, workers=1, progress=False,
                 gate_max_steps=1)
     stored = evaluate_stop(stop_model=str(stop), **args)
-    explicit = evaluate_stop(stop_model="models/stop_type0.onnx", gate_lean_deg=-90.0, **args)
+    explicit = evaluate_stop(stop_model="models/stop_type0.onnx", gate_lean_deg=-90.0, **args)  # overrides the shipped gate
     off = evaluate_stop(stop_model=str(stop), model_gate=False, **args)
     assert stored["gate"] == explicit["gate"] == {"lean_deg": -90.0, "max_steps": 1, "acc_y_mps2": None} and "gate" not in off
     assert stored["extents"][0]["stop_distance_m"] == pytest.approx(explicit["extents"][0]["stop_distance_m"])

@@ -107,7 +107,7 @@ def test_sprint_hands_over_to_stop_through_the_lean_gate():
         accs = accs or [-5.0] * len(leans)
         return [sched._play(due(lean, 3 * i, acc)) for i, (lean, acc) in enumerate(zip(leans, accs))]
 
-    assert run(Plan(behavior="sprint"), [35.0]) == ["stop"]  # no gate: at once
+    assert run(Plan(behavior="sprint", stop_gate_lean_deg=math.inf), [35.0]) == ["stop"]  # gate off: at once
     gated = Plan(behavior="sprint", stop_gate_lean_deg=26.0, stop_gate_max_steps=4)
     assert run(gated, [35.0, 30.0, 25.0]) == ["sprint", "sprint", "stop"]
     assert run(gated, [35.0] * 6)[:5] == ["sprint"] * 4 + ["stop"]  # waits at most 4 policy steps
@@ -116,8 +116,8 @@ def test_sprint_hands_over_to_stop_through_the_lean_gate():
 
 
 def test_the_stop_model_carries_its_hand_over_gate(tmp_path):
-    """A gate stored in the stop model's metadata applies unless the plan sets one; models without
-    one (older files) load with none."""
+    """A gate stored in the stop model's metadata applies unless the plan sets one; a model without
+    one hands over at once."""
     import shutil
 
     from agent.policy.onnx_policy import load_policy, update_metadata
@@ -130,6 +130,8 @@ def test_the_stop_model_carries_its_hand_over_gate(tmp_path):
     plain = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot, models_dir=tmp_path), Plan(behavior="sprint"))
     if not plain.available("stop"):
         pytest.skip("no stop model in models/")
+    update_metadata(tmp_path / "stop_type0.onnx", handover_gate_lean_deg=None, handover_gate_acc_y_mps2=None)
+    plain = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot, models_dir=tmp_path), Plan(behavior="sprint"))
     assert plain.stop_gate() == (None, None)
     meta = update_metadata(tmp_path / "stop_type0.onnx", handover_gate_lean_deg=26.0, handover_gate_acc_y_mps2=0.0)
     assert load_policy(tmp_path / "stop_type0.onnx", robot, behavior="stop").metadata == meta
