@@ -172,7 +172,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     if not args_list or (args_list[0] not in SUBCOMMANDS and args_list[0] not in ("-h", "--help")):
         args_list = ["run", *args_list]
-    args = _parser().parse_args(args_list)
+    parser = _parser()
+    args = parser.parse_args(args_list)
+    if getattr(args, "stop_gate_acc_y", None) is not None and args.stop_gate_lean_deg is None:
+        parser.error("--stop-gate-acc-y needs --stop-gate-lean-deg")
     logging.basicConfig(level=getattr(logging, str(args.log_level).upper(), logging.WARNING),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from agent.connection import ConnectionLost, InitFailed

@@ -115,6 +115,8 @@ class Scheduler:
         """(lean deg, forward specific force m/s^2) of the hand-over gate: the plan's if it sets a
         lean, else the one the stop model's metadata records with it (None, None: no gate)."""
         if self.plan.stop_gate_lean_deg is not None:
+            if not math.isfinite(self.plan.stop_gate_lean_deg):  # inf: no gate at all
+                return None, None
             return self.plan.stop_gate_lean_deg, self.plan.stop_gate_acc_y_mps2
         meta = getattr(getattr(self.behavior("stop"), "policy", None), "metadata", None)
         return (getattr(meta, "handover_gate_lean_deg", None), getattr(meta, "handover_gate_acc_y_mps2", None))
@@ -124,11 +126,12 @@ class Scheduler:
         forward at most ``stop_gate_lean_deg`` (with the forward specific force at most
         ``stop_gate_acc_y_mps2``, if set) or after ``stop_gate_max_steps`` of waiting."""
         gate, acc_max = self.stop_gate()
-        if gate is None or self._gate_waited >= self.plan.stop_gate_max_steps:
+        if gate is None or self._gate_waited >= self.plan.stop_gate_max_steps or (
+                float(lean_from_up_deg(ctx.up_vector())) <= gate and (acc_max is None or float(ctx.acc_mps2[1]) <= acc_max)):
+            self._gate_waited = 0  # the next hand-over (after a fall, a new kick-off) waits afresh
             return True
-        if float(lean_from_up_deg(ctx.up_vector())) <= gate and (acc_max is None or float(ctx.acc_mps2[1]) <= acc_max):
-            return True
-        self._gate_waited += 1
+        if ctx.vision:  # one policy step more
+            self._gate_waited += 1
         return False
 
     def _should_stop(self, ctx: BehaviorContext) -> bool:
@@ -152,6 +155,7 @@ class Scheduler:
             return self.current
         if state in (FRONT, BACK) and mode != "GameOver":
             self._stage = "prepare"
+            self._gate_waited = 0
             name = "getup_front" if state == FRONT else "getup_back"
             if self.current == name:  # it finished (or timed out) and the robot is still down: try again
                 self.behavior(name).reset()
@@ -163,6 +167,7 @@ class Scheduler:
             if self._beamed_mode != mode:
                 self._beamed_mode = mode
                 self._stage = "prepare"
+                self._gate_waited = 0
                 return "beam"
             return self._prepare_name()
         self._beamed_mode = None

@@ -74,11 +74,14 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--randomize is not JSON: {e}") from None
     if randomize is not None and not isinstance(randomize, dict):
         raise ValueError("--randomize must be a JSON object")
+    if args.cmd == "stop" and args.gate_acc_y is not None and args.gate_lean_deg is None:
+        raise ValueError("--gate-acc-y needs --gate-lean-deg")
     if args.host is not None:
         if randomize:
             raise ValueError("--randomize applies to the embedded simulator only")
-        if args.cmd == "stop" and args.gate_lean_deg is not None:
-            raise ValueError("--gate-lean-deg applies to the embedded simulator only")
+        if args.cmd == "stop" and (args.gate_lean_deg is not None or args.gate_acc_y is not None or args.no_gate):
+            raise ValueError("--gate-lean-deg/--gate-acc-y/--no-gate apply to the embedded simulator only "
+                             "(on a server the runtime hands over through the gate the stop model records)")
         from evaluation import external as X
 
         if args.cmd == "sprint":

@@ -88,14 +88,18 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     meta = load_batch_policy(stop_model, "stop").metadata
     if gate_lean_deg is None and model_gate:  # the gate stored with the stop model, as the runtime uses it
         gate_lean_deg, gate_acc_y_mps2 = meta.handover_gate_lean_deg, meta.handover_gate_acc_y_mps2
+    elif gate_lean_deg is not None and not math.isfinite(gate_lean_deg):  # inf: no gate, as the runtime
+        gate_lean_deg = None
     phases = 1 if gate_lean_deg is None else gate_max_steps + 1
     sizes = split_batches(episodes_per_extent, batch)
     tasks, where = [], {}
     for i, e in enumerate(extents_s):
         for j, n in enumerate(sizes):
-            for k in range(phases):
-                t = StopTask(str(sprint_model), str(stop_model), round(float(e) + k * STEP_S, 4), n, seed + 100_000 * i + 1000 * j,
-                             randomize=rand)
+            for k in range(phases):  # phase k: k whole policy steps after the extent's (StopEnv rounds with rint)
+                ext = float(e) if k == 0 else round(float(np.rint(float(e) / STEP_S) + k) * STEP_S, 4)
+                t = StopTask(str(sprint_model), str(stop_model), ext, n, seed + 100_000 * i + 1000 * j, randomize=rand)
+                if (t.extent_s, t.seed) in where:
+                    raise ValueError(f"{len(sizes)} batches per extent: their seeds would collide (at most 99)")
                 tasks.append(t)
                 where[(t.extent_s, t.seed)] = (i, j, k)
     t0 = time.time()

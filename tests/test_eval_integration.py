@@ -183,6 +183,10 @@ def test_gated_stop_takes_each_robots_first_open_hand_over():
     assert plain["extents"][0]["max_speed_mps"] != pytest.approx(late["extents"][0]["max_speed_mps"])  # the phases differ
     with pytest.raises(ValueError, match="gate_max_steps"):
         evaluate_stop(extents_s=[0.42], gate_lean_deg=10.0, gate_max_steps=-1, **args)
+    # an extent between policy steps: StopEnv hands over at rint(0.45 / 0.06) = 8 steps, the gate's last phase 2 steps on
+    odd = evaluate_stop(extents_s=[0.45], gate_lean_deg=-90.0, gate_max_steps=2, **args)
+    ten = evaluate_stop(extents_s=[0.60], **args)
+    assert odd["extents"][0]["stop_distance_m"] == pytest.approx(ten["extents"][0]["stop_distance_m"])
 
 
 def test_stop_evaluation_uses_the_gate_stored_with_the_stop_model(tmp_path):

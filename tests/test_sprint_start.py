@@ -139,3 +139,26 @@ def test_the_stop_model_carries_its_hand_over_gate(tmp_path):
     assert stored.stop_gate() == (26.0, 0.0)
     mine = Plan(behavior="sprint", stop_gate_lean_deg=30.0)
     assert Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot, models_dir=tmp_path), mine).stop_gate() == (30.0, None)
+
+
+def test_the_gate_waits_afresh_for_each_hand_over_and_inf_switches_it_off():
+    import math
+
+    from agent.scheduler import Plan, Scheduler
+    from behaviors.registry import create_registry
+
+    robot = nao(0)
+    lean = np.array([0.0, -math.sin(math.radians(35.0)), math.cos(math.radians(35.0))])
+    sched = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot),
+                      Plan(behavior="sprint", stop_gate_lean_deg=26.0, stop_gate_max_steps=2))
+
+    def ctx(cycle: int, vision: bool = True) -> BehaviorContext:
+        return BehaviorContext(robot=robot, cycle=cycle, time_s=0.0, play_mode="PlayOn", joint_deg=np.zeros(len(robot.joint_names)),
+                               vision=vision, up_torso=lean, time_left_s=0.0)
+
+    assert [sched._gate_open(ctx(c)) for c in range(3)] == [False, False, True]  # 2 steps, then at once
+    assert [sched._gate_open(ctx(c)) for c in range(3)] == [False, False, True]  # the next hand-over waits afresh
+    assert [sched._gate_open(ctx(c, vision=False)) for c in range(5)] == [False] * 5  # only policy steps count
+    off = Scheduler(create_registry(entry_points=False), BuildOptions(robot=robot),
+                    Plan(behavior="sprint", stop_gate_lean_deg=math.inf, stop_gate_acc_y_mps2=0.0))
+    assert off.stop_gate() == (None, None) and off._gate_open(ctx(0))

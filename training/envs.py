@@ -532,8 +532,9 @@ class StopEnv(_BatchedTaskEnv):
             cand = np.flatnonzero(~self.in_slot)
             due = self.robot_steps[cand] - self.run_target[cand]
             r = int(cand[np.argmax(due)])
+            # no extra draws when off: runs without it replay exactly
             if self.cfg.lean_pick_prob > 0.0 and self.rng.random() < self.cfg.lean_pick_prob:
-                ready = cand[due >= 0]  # no extra draws when off: runs without it replay exactly
+                ready = cand[due >= 0]
                 if ready.size > 1:
                     r = int(ready[np.argmax(forward_lean_deg(self.sim.state.torso_rot[ready]))])
             self.early[e] = due.max() < 0

@@ -10,6 +10,7 @@ checks it against the robot and the observation layout it is about to run.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import MISSING, asdict, dataclass, field, fields
 
 FORMAT = "robocup-policy/1"
@@ -72,6 +73,8 @@ class PolicyMetadata:
                     kwargs[f.name] = float(raw)
                 elif f.name in ("handover_gate_lean_deg", "handover_gate_acc_y_mps2"):
                     kwargs[f.name] = None if raw in ("", "None") else float(raw)
+                    if kwargs[f.name] is not None and math.isnan(kwargs[f.name]):
+                        raise ValueError("NaN")  # a NaN gate would never open
                 else:
                     kwargs[f.name] = raw
             except (ValueError, TypeError) as e:
