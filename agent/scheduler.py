@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.policy.metadata import ModelError
+from agent.handover_gate import MAX_WAIT_STEPS, HandoverGate, resolve_gate
 from agent.worldmodel.rotation import lean_from_up_deg
 from behaviors.base import Behavior, BehaviorContext, BuildOptions, MotorCommand
 from behaviors.beam import BEAM_MODES
@@ -48,7 +49,7 @@ class Plan:
     # most this (deg), for at most ``stop_gate_max_steps`` policy steps; None = the gate the stop
     # model's metadata records (``handover_gate_*``), if any, else hand over at once; inf = no gate
     stop_gate_lean_deg: float | None = None
-    stop_gate_max_steps: int = 4
+    stop_gate_max_steps: int = MAX_WAIT_STEPS
     # ... and (if set) until the accelerometer's forward (torso y) value is at most this (m/s^2)
     stop_gate_acc_y_mps2: float | None = None
     fallback: str = "stand"
@@ -111,23 +112,22 @@ class Scheduler:
         at once and again at the next vision, 1-2 cycles later (counter 1 too early)."""
         return ctx.vision or not getattr(self.behavior(name), "acts_on_vision", False)
 
-    def stop_gate(self) -> tuple[float | None, float | None]:
-        """(lean deg, forward specific force m/s^2) of the hand-over gate: the plan's if it sets a
-        lean, else the one the stop model's metadata records with it (None, None: no gate)."""
-        if self.plan.stop_gate_lean_deg is not None:
-            if not math.isfinite(self.plan.stop_gate_lean_deg):  # inf: no gate at all
-                return None, None
-            return self.plan.stop_gate_lean_deg, self.plan.stop_gate_acc_y_mps2
+    def _handover_gate(self) -> HandoverGate | None:
+        """The plan's gate if it sets a lean, else the one the stop model's metadata records."""
         meta = getattr(getattr(self.behavior("stop"), "policy", None), "metadata", None)
-        return (getattr(meta, "handover_gate_lean_deg", None), getattr(meta, "handover_gate_acc_y_mps2", None))
+        return resolve_gate(self.plan.stop_gate_lean_deg, self.plan.stop_gate_acc_y_mps2, self.plan.stop_gate_max_steps, meta)
+
+    def stop_gate(self) -> tuple[float | None, float | None]:
+        """(lean deg, forward specific force m/s^2) of the hand-over gate; (None, None): no gate."""
+        gate = self._handover_gate()
+        return (None, None) if gate is None else (gate.lean_deg, gate.acc_y_mps2)
 
     def _gate_open(self, ctx: BehaviorContext) -> bool:
         """The gate of a due stop (checked on the vision cycles it may start on): open when leaning
         forward at most ``stop_gate_lean_deg`` (with the forward specific force at most
         ``stop_gate_acc_y_mps2``, if set) or after ``stop_gate_max_steps`` of waiting."""
-        gate, acc_max = self.stop_gate()
-        if gate is None or self._gate_waited >= self.plan.stop_gate_max_steps or (
-                float(lean_from_up_deg(ctx.up_vector())) <= gate and (acc_max is None or float(ctx.acc_mps2[1]) <= acc_max)):
+        gate = self._handover_gate()
+        if gate is None or self._gate_waited >= gate.max_steps or bool(gate.is_open(lean_from_up_deg(ctx.up_vector()), ctx.acc_mps2[1])):
             self._gate_waited = 0  # the next hand-over (after a fall, a new kick-off) waits afresh
             return True
         if ctx.vision:  # one policy step more

@@ -18,6 +18,8 @@ import logging
 from pathlib import Path
 from typing import Any, Sequence
 
+from agent.handover_gate import MAX_WAIT_STEPS
+
 log = logging.getLogger("evaluation.cli")
 
 
@@ -56,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gated hand-over: at the first policy step from the extent whose world-model forward lean "
                         "is at most this (deg), as agent --stop-gate-lean-deg does (embedded simulator; default: the "
                         "gate stored in the stop model, if any)")
-    t.add_argument("--gate-max-steps", type=int, default=4, help="gated hand-over: policy steps (60 ms) it may wait at most")
+    t.add_argument("--gate-max-steps", type=int, default=MAX_WAIT_STEPS, help="gated hand-over: policy steps (60 ms) it may wait at most")
     t.add_argument("--no-gate", action="store_true", help="hand over at the extent even if the stop model records a gate")
     t.add_argument("--gate-acc-y", type=float, default=None,
                    help="gated hand-over: also wait while the accelerometer's forward (torso y) value is above this (m/s^2)")

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from agent.handover_gate import MAX_WAIT_STEPS, resolve_gate
 from evaluation import summary as S
 from evaluation.parallel import run_parallel, split_batches
 from evaluation.policy import load_batch_policy
@@ -67,7 +68,7 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
 def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], episodes_per_extent: int = 100,
                   workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0, progress: bool = True,
                   niceness: int = 0, randomize: dict[str, Any] | None = None, gate_lean_deg: float | None = None,
-                  gate_max_steps: int = 4, gate_acc_y_mps2: float | None = None, model_gate: bool = True) -> dict[str, Any]:
+                  gate_max_steps: int = MAX_WAIT_STEPS, gate_acc_y_mps2: float | None = None, model_gate: bool = True) -> dict[str, Any]:
     """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent
     (``randomize`` as in ``evaluate_sprint``).
 
@@ -86,11 +87,9 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     rand = _randomize_pairs(randomize)
     load_batch_policy(sprint_model, "sprint")
     meta = load_batch_policy(stop_model, "stop").metadata
-    if gate_lean_deg is None and model_gate:  # the gate stored with the stop model, as the runtime uses it
-        gate_lean_deg, gate_acc_y_mps2 = meta.handover_gate_lean_deg, meta.handover_gate_acc_y_mps2
-    elif gate_lean_deg is not None and not math.isfinite(gate_lean_deg):  # inf: no gate, as the runtime
-        gate_lean_deg = None
-    phases = 1 if gate_lean_deg is None else gate_max_steps + 1
+    # as the runtime: the explicit gate, else the one stored with the stop model (inf: none)
+    gate = resolve_gate(gate_lean_deg, gate_acc_y_mps2, gate_max_steps, meta if model_gate else None)
+    phases = 1 if gate is None else gate.max_steps + 1
     sizes = split_batches(episodes_per_extent, batch)
     tasks, where = [], {}
     for i, e in enumerate(extents_s):
@@ -111,15 +110,14 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
         eps: list[dict[str, Any]] = []
         for j in range(len(sizes)):
             by_phase = [got[(i, j, k)] for k in range(phases)]
-            eps.extend(by_phase[0] if gate_lean_deg is None else S.gated_episodes(by_phase, gate_lean_deg, STEP_S, gate_acc_y_mps2))
+            eps.extend(by_phase[0] if gate is None else S.gated_episodes(by_phase, gate.lean_deg, STEP_S, gate.acc_y_mps2))
         rows.append(S.stop_extent_summary(e, eps))
     result = S.stop_summary(rows)
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
                    "simulator": "embedded", "mujoco": engine_version(), "wall_time_s": round(time.time() - t0, 1), "seed": seed,
                    "randomization": dict(rand)})
-    if gate_lean_deg is not None:
-        result["gate"] = {"lean_deg": float(gate_lean_deg), "max_steps": int(gate_max_steps),
-                          "acc_y_mps2": None if gate_acc_y_mps2 is None else float(gate_acc_y_mps2)}
+    if gate is not None:
+        result["gate"] = gate.record()
     return result
 
 

@@ -504,9 +504,9 @@ def evaluate_stop_external(sprint_model: str, stop_model: str, host: str, port: 
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
                    "simulator": f"server {host}:{port}", "wall_time_s": round(time.time() - t0, 1),
                    **_source_keys(sources)})
-    if meta.handover_gate_lean_deg is not None:  # the runtime's scheduler hands over through it
-        from agent.scheduler import Plan
+    from agent.handover_gate import resolve_gate
 
-        result["gate"] = {"lean_deg": meta.handover_gate_lean_deg, "max_steps": Plan().stop_gate_max_steps,
-                          "acc_y_mps2": meta.handover_gate_acc_y_mps2}
+    gate = resolve_gate(None, None, metadata=meta)  # the runtime's scheduler hands over through it
+    if gate is not None:
+        result["gate"] = gate.record()
     return result

@@ -185,13 +185,13 @@ def gated_episodes(by_phase: Sequence[Sequence[dict[str, Any]]], gate_lean_deg: 
     (the world model's, ``handover_lean_deg``) is at most ``gate_lean_deg`` (and, if given,
     whose forward specific force ``handover_acc_y_mps2`` is at most ``gate_acc_y_mps2``),
     else the last one; the chosen metrics gain ``gate_delay_s`` (``k * step_s``)."""
+    from agent.handover_gate import HandoverGate
+
     def field(key: str) -> np.ndarray:
         return np.array([[e[key] for e in phase] for phase in by_phase], float)
 
-    ok = field("handover_lean_deg") <= gate_lean_deg
-    if gate_acc_y_mps2 is not None:
-        ok &= field("handover_acc_y_mps2") <= gate_acc_y_mps2
-    first = first_open_phase(ok)
+    acc = None if gate_acc_y_mps2 is None else field("handover_acc_y_mps2")  # only read when the gate has the term
+    first = first_open_phase(HandoverGate(gate_lean_deg, gate_acc_y_mps2).is_open(field("handover_lean_deg"), acc))
     return [{**by_phase[k][r], "gate_delay_s": float(k * step_s)} for r, k in enumerate(first.tolist())]
 
 
