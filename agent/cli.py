@@ -57,10 +57,12 @@ def add_player_options(p: argparse.ArgumentParser) -> None:
                    help="beam position in BeforeKickOff (default -14 0 0)")
     p.add_argument("--stop-gate-lean-deg", type=float, default=None,
                    help="hand over from sprint to stop only when leaning forward at most this (deg), waiting at most "
-                        "4 policy steps (default: the gate stored in the stop model, if any, else at once; inf: no gate)")
+                        "--stop-gate-max-steps (default: the gate stored in the stop model, if any, else at once; inf: no gate)")
     p.add_argument("--stop-gate-acc-y", type=float, default=None,
                    help="with --stop-gate-lean-deg: also wait while the accelerometer's forward (torso y) value is above "
                         "this (m/s^2)")
+    p.add_argument("--stop-gate-max-steps", type=int, default=None,
+                   help="policy steps (60 ms) a due stop waits at most for the gate (default: the stop model's, else 4)")
     p.add_argument("--seconds", type=float, default=10.0, help="run length in simulation seconds (0: until GameOver)")
     p.add_argument("--models-dir", type=Path, default=None, help="policy folder (default models/)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -121,7 +123,7 @@ def run_player(args: argparse.Namespace) -> dict[str, Any]:
             behavior = ALIASES.get(args.behavior, args.behavior)
             loop = build_loop(robot, init, behavior=behavior, target_m=target, formation_m=formation,
                               models_dir=args.models_dir, stop_gate_lean_deg=args.stop_gate_lean_deg,
-                              stop_gate_acc_y_mps2=args.stop_gate_acc_y)
+                              stop_gate_acc_y_mps2=args.stop_gate_acc_y, stop_gate_max_steps=args.stop_gate_max_steps)
             hook = None
             if embedded:
                 trainer = TrainerConnection(host, server.monitor_port, retries=10)
@@ -176,6 +178,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(args_list)
     if getattr(args, "stop_gate_acc_y", None) is not None and args.stop_gate_lean_deg is None:
         parser.error("--stop-gate-acc-y needs --stop-gate-lean-deg")
+    if getattr(args, "stop_gate_max_steps", None) is not None and args.stop_gate_max_steps < 0:
+        parser.error("--stop-gate-max-steps must be >= 0")
     logging.basicConfig(level=getattr(logging, str(args.log_level).upper(), logging.WARNING),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from agent.connection import ConnectionLost, InitFailed

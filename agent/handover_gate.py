@@ -41,13 +41,17 @@ class HandoverGate:
                 "acc_y_mps2": None if self.acc_y_mps2 is None else float(self.acc_y_mps2)}
 
 
-def resolve_gate(lean_deg: float | None, acc_y_mps2: float | None, max_steps: int = MAX_WAIT_STEPS,
+def resolve_gate(lean_deg: float | None, acc_y_mps2: float | None, max_steps: int | None = None,
                  metadata: Any = None) -> HandoverGate | None:
     """The gate in force: an explicit ``lean_deg`` (with ``acc_y_mps2``; inf = none), else the one
-    the stop model's ``metadata`` records (``handover_gate_lean_deg``/``_acc_y_mps2``), else None."""
+    the stop model's ``metadata`` records (``handover_gate_lean_deg``/``_acc_y_mps2``), else None.
+    The wait: an explicit ``max_steps``, else the model's ``handover_gate_max_steps``, else
+    ``MAX_WAIT_STEPS``."""
     if lean_deg is None:
         lean_deg = getattr(metadata, "handover_gate_lean_deg", None)
         acc_y_mps2 = getattr(metadata, "handover_gate_acc_y_mps2", None)
     if lean_deg is None or not math.isfinite(lean_deg):
         return None
-    return HandoverGate(float(lean_deg), acc_y_mps2, int(max_steps))
+    if max_steps is None:
+        max_steps = getattr(metadata, "handover_gate_max_steps", None)
+    return HandoverGate(float(lean_deg), acc_y_mps2, MAX_WAIT_STEPS if max_steps is None else int(max_steps))

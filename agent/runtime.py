@@ -257,15 +257,16 @@ def init_player(conn: AgentConnection, robot_type: int, unum: int, team: str,
 def build_loop(robot: RobotSpec, init: InitResult, *, behavior: str, target_m: tuple[float, float] | None = None,
                formation_m: tuple[float, float, float] = (-14.0, 0.0, 0.0), models_dir: Path | None = None,
                registry: BehaviorRegistry | None = None, stop_gate_lean_deg: float | None = None,
-               stop_gate_acc_y_mps2: float | None = None) -> ControlLoop:
+               stop_gate_acc_y_mps2: float | None = None, stop_gate_max_steps: int | None = None) -> ControlLoop:
     """A control loop running ``behavior`` (validated against the discovered behaviours);
-    ``stop_gate_lean_deg``/``stop_gate_acc_y_mps2``: the sprint's hand-over to stop waits for
-    this forward lean and forward specific force (``Plan``)."""
+    ``stop_gate_lean_deg``/``stop_gate_acc_y_mps2``/``stop_gate_max_steps``: the sprint's hand-over
+    to stop waits for this forward lean and forward specific force, this many policy steps at most (``Plan``)."""
     registry = registry or create_registry()
     registry.spec(behavior)  # UnknownBehavior early, with the list of names
     options = BuildOptions(robot=robot, models_dir=models_dir)
     scheduler = Scheduler(registry, options, Plan(behavior=behavior, target_m=target_m, stop_gate_lean_deg=stop_gate_lean_deg,
-                                                     stop_gate_acc_y_mps2=stop_gate_acc_y_mps2))
+                                                     stop_gate_acc_y_mps2=stop_gate_acc_y_mps2,
+                                                     stop_gate_max_steps=stop_gate_max_steps))
     main = scheduler.behavior(behavior)  # load the model now: a missing one is reported before the run
     others = [scheduler.behavior("stop")] if behavior == "sprint" else []
     world_model = WorldModel(robot, z_predictor=select_z_predictor(main, others), team_side=init.side)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.policy.metadata import ModelError
-from agent.handover_gate import MAX_WAIT_STEPS, HandoverGate, resolve_gate
+from agent.handover_gate import HandoverGate, resolve_gate
 from agent.worldmodel.rotation import lean_from_up_deg
 from behaviors.base import Behavior, BehaviorContext, BuildOptions, MotorCommand
 from behaviors.beam import BEAM_MODES
@@ -49,7 +49,7 @@ class Plan:
     # most this (deg), for at most ``stop_gate_max_steps`` policy steps; None = the gate the stop
     # model's metadata records (``handover_gate_*``), if any, else hand over at once; inf = no gate
     stop_gate_lean_deg: float | None = None
-    stop_gate_max_steps: int = MAX_WAIT_STEPS
+    stop_gate_max_steps: int | None = None  # None: the stop model's, else MAX_WAIT_STEPS
     # ... and (if set) until the accelerometer's forward (torso y) value is at most this (m/s^2)
     stop_gate_acc_y_mps2: float | None = None
     fallback: str = "stand"

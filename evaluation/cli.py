@@ -58,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gated hand-over: at the first policy step from the extent whose world-model forward lean "
                         "is at most this (deg), as agent --stop-gate-lean-deg does (embedded simulator; default: the "
                         "gate stored in the stop model, if any)")
-    t.add_argument("--gate-max-steps", type=int, default=MAX_WAIT_STEPS, help="gated hand-over: policy steps (60 ms) it may wait at most")
+    t.add_argument("--gate-max-steps", type=int, default=None, help=f"gated hand-over: policy steps (60 ms) it may wait at most (default: the stop model's, else {MAX_WAIT_STEPS})")
     t.add_argument("--no-gate", action="store_true", help="hand over at the extent even if the stop model records a gate")
     t.add_argument("--gate-acc-y", type=float, default=None,
                    help="gated hand-over: also wait while the accelerometer's forward (torso y) value is above this (m/s^2)")
@@ -81,8 +81,9 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     if args.host is not None:
         if randomize:
             raise ValueError("--randomize applies to the embedded simulator only")
-        if args.cmd == "stop" and (args.gate_lean_deg is not None or args.gate_acc_y is not None or args.no_gate):
-            raise ValueError("--gate-lean-deg/--gate-acc-y/--no-gate apply to the embedded simulator only "
+        if args.cmd == "stop" and (args.gate_lean_deg is not None or args.gate_acc_y is not None
+                                   or args.gate_max_steps is not None or args.no_gate):
+            raise ValueError("--gate-lean-deg/--gate-acc-y/--gate-max-steps/--no-gate apply to the embedded simulator only "
                              "(on a server the runtime hands over through the gate the stop model records)")
         from evaluation import external as X
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from agent.handover_gate import MAX_WAIT_STEPS, resolve_gate
+from agent.handover_gate import resolve_gate
 from evaluation import summary as S
 from evaluation.parallel import run_parallel, split_batches
 from evaluation.policy import load_batch_policy
@@ -68,13 +68,13 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
 def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], episodes_per_extent: int = 100,
                   workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0, progress: bool = True,
                   niceness: int = 0, randomize: dict[str, Any] | None = None, gate_lean_deg: float | None = None,
-                  gate_max_steps: int = MAX_WAIT_STEPS, gate_acc_y_mps2: float | None = None, model_gate: bool = True) -> dict[str, Any]:
+                  gate_max_steps: int | None = None, gate_acc_y_mps2: float | None = None, model_gate: bool = True) -> dict[str, Any]:
     """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent
     (``randomize`` as in ``evaluate_sprint``).
 
     ``gate_lean_deg``: the hand-over is asked for at the extent and happens at the first
     policy step whose world-model forward lean is at most this (deg), at the latest
-    ``gate_max_steps`` steps later (and, with ``gate_acc_y_mps2``, whose forward specific
+    ``gate_max_steps`` steps later (None: the stop model's, else ``MAX_WAIT_STEPS``) (and, with ``gate_acc_y_mps2``, whose forward specific
     force is at most this, m/s^2), as the runtime's gated hand-over (``agent.scheduler.Plan``)
     does. Measured exactly: the same robots are handed over at each of those steps (same
     seeds, so the same preludes) and each takes its first open step (``summary.gated_episodes``);
@@ -82,7 +82,7 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     the stop model's metadata records (``handover_gate_*``) applies unless ``model_gate`` is False."""
     from training.envs import STEP_S
 
-    if gate_max_steps < 0:
+    if gate_max_steps is not None and gate_max_steps < 0:
         raise ValueError(f"gate_max_steps must be >= 0, got {gate_max_steps}")
     rand = _randomize_pairs(randomize)
     load_batch_policy(sprint_model, "sprint")

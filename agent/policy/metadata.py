@@ -40,6 +40,8 @@ class PolicyMetadata:
     handover_gate_lean_deg: float | None = None
     # ... and the accelerometer's forward (torso y) value at most this (m/s^2); None = no such term
     handover_gate_acc_y_mps2: float | None = None
+    # ... waiting at most this many policy steps; None = ``agent.handover_gate.MAX_WAIT_STEPS``
+    handover_gate_max_steps: int | None = None
     training: dict = field(default_factory=dict)  # command, steps, wall time, seed, ...
     format: str = FORMAT
 
@@ -69,6 +71,10 @@ class PolicyMetadata:
                     kwargs[f.name] = json.loads(raw)
                 elif f.name in ("robot_type", "obs_dim", "act_dim", "action_period_cycles"):
                     kwargs[f.name] = int(raw)
+                elif f.name == "handover_gate_max_steps":
+                    kwargs[f.name] = None if raw in ("", "None") else int(raw)
+                    if kwargs[f.name] is not None and kwargs[f.name] < 0:
+                        raise ValueError("negative")
                 elif f.name in ("k", "orientation_bias_deg"):
                     kwargs[f.name] = float(raw)
                 elif f.name in ("handover_gate_lean_deg", "handover_gate_acc_y_mps2"):
