@@ -56,8 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--extents", default="0.42:1.80:0.06", help="a:b:step (inclusive) or a,b,c (s)")
     t.add_argument("--gate-lean-deg", type=float, default=None,
                    help="gated hand-over: at the first policy step from the extent whose world-model forward lean "
-                        "is at most this (deg), as agent --stop-gate-lean-deg does (embedded simulator; default: the "
-                        "gate stored in the stop model, if any)")
+                        "is at most this (deg), as agent --stop-gate-lean-deg does (default: the gate stored in the stop "
+                        "model, if any)")
     t.add_argument("--gate-max-steps", type=int, default=None, help=f"gated hand-over: policy steps (60 ms) it may wait at most (default: the stop model's, else {MAX_WAIT_STEPS})")
     t.add_argument("--no-gate", action="store_true", help="hand over at the extent even if the stop model records a gate")
     t.add_argument("--gate-acc-y", type=float, default=None,
@@ -81,10 +81,6 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     if args.host is not None:
         if randomize:
             raise ValueError("--randomize applies to the embedded simulator only")
-        if args.cmd == "stop" and (args.gate_lean_deg is not None or args.gate_acc_y is not None
-                                   or args.gate_max_steps is not None or args.no_gate):
-            raise ValueError("--gate-lean-deg/--gate-acc-y/--gate-max-steps/--no-gate apply to the embedded simulator only "
-                             "(on a server the runtime hands over through the gate the stop model records)")
         from evaluation import external as X
 
         if args.cmd == "sprint":
@@ -93,7 +89,9 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                                               max_time_s=args.max_time_s, progress=progress)
         return X.evaluate_stop_external(str(args.sprint_model), str(args.stop_model), args.host, args.port,
                                         args.monitor_port, E.parse_extents(args.extents),
-                                        episodes_per_extent=args.episodes_per_extent, progress=progress)
+                                        episodes_per_extent=args.episodes_per_extent, progress=progress,
+                                        gate_lean_deg=args.gate_lean_deg, gate_max_steps=args.gate_max_steps,
+                                        gate_acc_y_mps2=args.gate_acc_y, model_gate=not args.no_gate)
     if args.cmd == "sprint":
         return E.evaluate_sprint(str(args.model), args.episodes, args.workers, args.batch, args.seed, args.max_time_s,
                                  args.magma_episodes, progress, args.nice, randomize)

@@ -418,11 +418,16 @@ class TimedHandover:
         return reply
 
 
-def _stop_loop(robot: Any, init: Any, models_dir: Path, extent_s: float) -> TimedHandover:
-    """The runtime's sprint -> stop loop, handing over after ``extent_s``; the stop behaviour never ends itself."""
+def _stop_loop(robot: Any, init: Any, models_dir: Path, extent_s: float, gate: Any = "model") -> TimedHandover:
+    """The runtime's sprint -> stop loop, handing over after ``extent_s`` through ``gate``
+    (``agent.handover_gate.HandoverGate``; None: at once; "model": the stop model's); the stop
+    behaviour never ends itself."""
     from agent.runtime import build_loop
 
-    loop = build_loop(robot, init, behavior="sprint", models_dir=models_dir)
+    lean, acc, wait = (None, None, None) if gate == "model" else \
+        (math.inf, None, None) if gate is None else (gate.lean_deg, gate.acc_y_mps2, gate.max_steps)
+    loop = build_loop(robot, init, behavior="sprint", models_dir=models_dir, stop_gate_lean_deg=lean,
+                      stop_gate_acc_y_mps2=acc, stop_gate_max_steps=wait)
     stop = loop.scheduler.behavior("stop")
     if stop.name != "stop":
         raise ValueError(f"the stop model did not load: {'; '.join(loop.scheduler.warnings)}")
@@ -432,14 +437,14 @@ def _stop_loop(robot: Any, init: Any, models_dir: Path, extent_s: float) -> Time
 
 
 def run_external_stop_episode(conn: Any, trainer: Any, robot: Any, init: Any, models_dir: Path, extent_s: float,
-                              first_message: str | None, cfg: Any = None) -> tuple[Episode | None, str]:
-    """One stop episode: sprint from (-14, 0) for ``extent_s``, then stop until the success test, a fall or the
-    time limit (``cfg``: ``training.config.StopConfig``)."""
+                              first_message: str | None, cfg: Any = None, gate: Any = "model") -> tuple[Episode | None, str]:
+    """One stop episode: sprint from (-14, 0) for ``extent_s``, then (through ``gate``, as ``_stop_loop``)
+    stop until the success test, a fall or the time limit (``cfg``: ``training.config.StopConfig``)."""
     from training.config import StopConfig
     from training.envs import stop_pose_stable, stop_target_body_deg
 
     cfg = cfg or StopConfig()
-    driver = _stop_loop(robot, init, models_dir, extent_s)
+    driver = _stop_loop(robot, init, models_dir, extent_s, gate)
     body = np.array([robot.joint_names.index(j) for j in robot.body_joint_names])
     pose_deg = stop_target_body_deg(robot.robot_type)
     needed = int(round(cfg.stable_for_s / VISION_PERIOD_S))
@@ -482,12 +487,19 @@ def run_external_stop_episode(conn: Any, trainer: Any, robot: Any, init: Any, mo
 
 
 def evaluate_stop_external(sprint_model: str, stop_model: str, host: str, port: int, monitor_port: int,
-                           extents_s: list[float], episodes_per_extent: int = 100, progress: bool = True) -> dict[str, Any]:
-    """The Fig. 5 sweep on a server, one episode after the other: same keys as ``evaluation.evaluate.evaluate_stop``."""
+                           extents_s: list[float], episodes_per_extent: int = 100, progress: bool = True,
+                           gate_lean_deg: float | None = None, gate_max_steps: int | None = None,
+                           gate_acc_y_mps2: float | None = None, model_gate: bool = True) -> dict[str, Any]:
+    """The Fig. 5 sweep on a server, one episode after the other: same keys as ``evaluation.evaluate.evaluate_stop``.
+    The runtime's scheduler hands over through the gate (``gate_*`` as there: explicit, else the stop
+    model's unless ``model_gate`` is False); each robot waits for it in its own run, so one run an episode."""
     from tqdm import tqdm
+
+    from agent.handover_gate import resolve_gate
 
     load_batch_policy(sprint_model, "sprint")
     meta = load_batch_policy(stop_model, "stop").metadata
+    gate = resolve_gate(gate_lean_deg, gate_acc_y_mps2, gate_max_steps, meta if model_gate else None)
     per: dict[float, list[dict[str, Any]]] = {float(e): [] for e in extents_s}
     sources: set[str] = set()
     t0 = time.time()
@@ -496,7 +508,7 @@ def evaluate_stop_external(sprint_model: str, stop_model: str, host: str, port: 
         plan = [float(e) for e in extents_s for _ in range(episodes_per_extent)]
         for extent in tqdm(plan, unit="episode", disable=not progress):
             ep, src = run_external_stop_episode(ses.conn, ses.trainer, ses.robot, ses.init, mdir, extent,
-                                                ses.take_first_message())
+                                                ses.take_first_message(), gate=gate)
             sources.add(src)
             if ep is not None:
                 per[extent].append(S.stop_episode_metrics(ep))
@@ -504,9 +516,6 @@ def evaluate_stop_external(sprint_model: str, stop_model: str, host: str, port: 
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
                    "simulator": f"server {host}:{port}", "wall_time_s": round(time.time() - t0, 1),
                    **_source_keys(sources)})
-    from agent.handover_gate import resolve_gate
-
-    gate = resolve_gate(None, None, metadata=meta)  # the runtime's scheduler hands over through it
     if gate is not None:
         result["gate"] = gate.record()
     return result

@@ -116,3 +116,37 @@ def test_pose_holding_policies_hand_over_after_the_extent_and_succeed(tmp_path):
         assert not ep.fell and ep.handover == round(extent / 0.06)
         assert ep.success and ep.end_reason == "success"  # stable for 2 s after the hand-over
         assert 2.0 - 0.07 <= ep.t_s[-1] - ep.t_s[ep.handover] < 6.0
+
+
+def test_an_explicit_gate_reaches_the_runtime_on_a_server(tmp_path, capsys, monkeypatch):
+    """``agent-eval stop --host … --gate-lean-deg -90 --gate-max-steps 2``: a gate that never opens makes
+    the runtime's scheduler hand over exactly 2 policy steps after the extent, and the result records it."""
+    pytest.importorskip("onnx")
+    from behaviors.keyframe import SPRINT_START_POSE
+    from behaviors.learned import STOP_POSE
+    from evaluation.cli import main
+    from evaluation.synthetic import write_pose_policy
+    from simulator.server import start_server
+
+    sprint = write_pose_policy(tmp_path / "hold_sprint.onnx", "sprint", SPRINT_START_POSE)
+    stop = write_pose_policy(tmp_path / "hold_stop.onnx", "stop", STOP_POSE)
+    episodes = []
+    real = X.run_external_stop_episode
+
+    def recording(*args, **kwargs):
+        ep, src = real(*args, **kwargs)
+        episodes.append(ep)
+        return ep, src
+
+    monkeypatch.setattr(X, "run_external_stop_episode", recording)
+    handle = start_server(vision_cheats=True, sync=True)
+    try:
+        rc = main(["stop", "--sprint-model", str(sprint), "--stop-model", str(stop), "--host", "127.0.0.1",
+                   "--port", str(handle.agent_port), "--monitor-port", str(handle.monitor_port), "--no-progress", "--json",
+                   "--extents", "0.42", "--episodes-per-extent", "1", "--gate-lean-deg", "-90", "--gate-max-steps", "2"])
+    finally:
+        handle.stop()
+    assert handle.error is None, handle.error
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert rc == 0 and res["gate"] == {"lean_deg": -90.0, "max_steps": 2, "acc_y_mps2": None}
+    assert len(episodes) == 1 and not episodes[0].fell and episodes[0].handover == round(0.42 / 0.06) + 2
