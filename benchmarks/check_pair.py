@@ -1,0 +1,106 @@
+"""The shipping rule for a type-0 sprint + stop pair, in one command.
+
+    .venv/bin/python benchmarks/check_pair.py --sprint-model S.onnx --stop-model P.onnx \
+        [--sprint-episodes 1000] [--demos 3] --out benchmarks/check_pair_X.json
+
+The rule (fixed in session 8, before any of these pairs was measured): with the hand-over
+gate the stop model records,
+
+* at most 2/100 falls stopping from top speed (4.0 s of sprint) with seed 7, and with seed 0;
+* at most 7/240 over the paper's sweep (0.42-1.80 s, 10 per extent, seed 0);
+* the demos stand: ``agent --behavior sprint --seconds 20`` and ``--target -4 0`` end with
+  0 falls (``--demos`` runs of each: the embedded server, like the real one, idles at 50 Hz
+  until the agent connects, so the vision phase and the result differ from run to run).
+
+The sprint's own figures (``agent-eval sprint``, 28 m runs + magma runs) are measured and
+reported beside them (``--sprint-episodes``; 0 skips them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from evaluation.evaluate import evaluate_sprint, evaluate_stop, json_safe, parse_extents
+
+STOP_CHECKS = (  # name, extents, episodes per extent, seed, most falls allowed
+    ("top_seed7", "4.0", 100, 7, 2),
+    ("top_seed0", "4.0", 100, 0, 2),
+    ("sweep_seed0", "0.42:1.80:0.06", 10, 0, 7),
+)
+DEMOS = (("sprint_20s", ["--seconds", "20"]), ("target_-4_0", ["--target", "-4", "0", "--seconds", "20"]))
+
+
+def _demo(models: Path, extra: list[str]) -> dict[str, Any]:
+    """One ``agent --behavior sprint`` run on the embedded simulator with the pair in ``models``."""
+    agent = Path(sys.executable).with_name("agent")
+    out = subprocess.run([str(agent), "--behavior", "sprint", "--models-dir", str(models), "--json", *extra],
+                         capture_output=True, text=True, check=True)
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    return {k: s[k] for k in ("falls", "distance_m", "avg_speed_mps", "end_xy_m", "behaviors_run")}
+
+
+def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, demos: int = 3,
+               workers: int = 2) -> dict[str, Any]:
+    """Every check of the rule, each with its falls, limit and verdict; ``passed`` for all of them."""
+    result: dict[str, Any] = {"sprint_model": sprint_model, "stop_model": stop_model, "checks": {}}
+    if sprint_episodes:
+        sp = evaluate_sprint(sprint_model, sprint_episodes, workers=workers, progress=False)
+        result["sprint"] = {k: sp[k] for k in ("episodes", "falls", "finished", "magma_episodes", "magma_falls",
+                                               "magma_speed_mps", "magma_speed_sd_mps", "speed_28m_mps",
+                                               "heading_dev_mean_deg", "heading_dev_sd_deg", "flight_fraction",
+                                               "orientation_bias_deg")}
+    for name, extents, per, seed, limit in STOP_CHECKS:
+        r = evaluate_stop(sprint_model, stop_model, parse_extents(extents), per, workers=workers, seed=seed, progress=False)
+        rows = [e for e in r["extents"] if e["stop_distance_m"] is not None]
+        result["checks"][name] = {
+            "falls": r["falls"], "episodes": r["episodes"], "limit": limit, "passed": r["falls"] <= limit,
+            "sprint_falls": r.get("sprint_falls", 0), "gate": r.get("gate"),
+            "max_speed_mps": max((e["max_speed_mps"] for e in rows), default=None),
+            "stop_distance_m": [min((e["stop_distance_m"] for e in rows), default=None),
+                                max((e["stop_distance_m"] for e in rows), default=None)],
+            "rotation_deg": [min((e["rotation_deg"] for e in rows), default=None),
+                             max((e["rotation_deg"] for e in rows), default=None)]}
+    with tempfile.TemporaryDirectory() as tmp:
+        models = Path(tmp)
+        shutil.copy(sprint_model, models / "sprint_type0.onnx")
+        shutil.copy(stop_model, models / "stop_type0.onnx")
+        for name, extra in DEMOS:
+            runs = [_demo(models, extra) for _ in range(demos)]
+            result["checks"][f"demo_{name}"] = {"falls": sum(r["falls"] for r in runs), "episodes": len(runs), "limit": 0,
+                                                "passed": all(r["falls"] == 0 and r["behaviors_run"][-1] == "stand" for r in runs),
+                                                "runs": runs}
+    result["passed"] = all(c["passed"] for c in result["checks"].values())
+    return result
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sprint-model", required=True)
+    ap.add_argument("--stop-model", required=True)
+    ap.add_argument("--sprint-episodes", type=int, default=1000)
+    ap.add_argument("--demos", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    res = json_safe(check_pair(args.sprint_model, args.stop_model, args.sprint_episodes, args.demos, args.workers))
+    if args.out:
+        args.out.write_text(json.dumps(res, indent=1) + "\n")
+    for name, c in res["checks"].items():
+        print(f"{name:>20}: {c['falls']}/{c['episodes']} falls (limit {c['limit']}) {'ok' if c['passed'] else 'FAIL'}")
+    if "sprint" in res:
+        s = res["sprint"]
+        print(f"{'sprint':>20}: {s['falls']}/{s['episodes']} falls, magma {s['magma_speed_mps']:.3f} m/s "
+              f"({s['magma_falls']}/{s['magma_episodes']} falls), 28 m {s['speed_28m_mps']:.3f} m/s")
+    print("PASS" if res["passed"] else "FAIL")
+    return 0 if res["passed"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
