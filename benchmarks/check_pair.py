@@ -1,4 +1,4 @@
-"""The shipping rule for a type-0 sprint + stop pair, in one command.
+"""The shipping rule for a sprint + stop pair (any robot type), in one command.
 
     .venv/bin/python benchmarks/check_pair.py --sprint-model S.onnx --stop-model P.onnx \
         [--sprint-episodes 1000] [--demos 3] --out benchmarks/check_pair_X.json
@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from evaluation.evaluate import evaluate_sprint, evaluate_stop, json_safe, parse_extents
+from evaluation.policy import load_batch_policy
 
 STOP_CHECKS = (  # name, extents, episodes per extent, seed, most falls allowed
     ("top_seed7", "4.0", 100, 7, 2),
@@ -37,10 +38,11 @@ STOP_CHECKS = (  # name, extents, episodes per extent, seed, most falls allowed
 DEMOS = (("sprint_20s", ["--seconds", "20"]), ("target_-4_0", ["--target", "-4", "0", "--seconds", "20"]))
 
 
-def _demo(models: Path, extra: list[str]) -> dict[str, Any]:
+def _demo(models: Path, robot_type: int, extra: list[str]) -> dict[str, Any]:
     """One ``agent --behavior sprint`` run on the embedded simulator with the pair in ``models``."""
     agent = Path(sys.executable).with_name("agent")
-    out = subprocess.run([str(agent), "--behavior", "sprint", "--models-dir", str(models), "--json", *extra],
+    out = subprocess.run([str(agent), "--behavior", "sprint", "--robot-type", str(robot_type), "--models-dir", str(models),
+                          "--json", *extra],
                          capture_output=True, text=True, check=True)
     s = json.loads(out.stdout.strip().splitlines()[-1])
     return {k: s[k] for k in ("falls", "distance_m", "avg_speed_mps", "end_xy_m", "behaviors_run")}
@@ -67,12 +69,14 @@ def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, 
                                 max((e["stop_distance_m"] for e in rows), default=None)],
             "rotation_deg": [min((e["rotation_deg"] for e in rows), default=None),
                              max((e["rotation_deg"] for e in rows), default=None)]}
+    t = load_batch_policy(sprint_model, "sprint").metadata.robot_type
+    result["robot_type"] = t
     with tempfile.TemporaryDirectory() as tmp:
         models = Path(tmp)
-        shutil.copy(sprint_model, models / "sprint_type0.onnx")
-        shutil.copy(stop_model, models / "stop_type0.onnx")
+        shutil.copy(sprint_model, models / f"sprint_type{t}.onnx")
+        shutil.copy(stop_model, models / f"stop_type{t}.onnx")
         for name, extra in DEMOS:
-            runs = [_demo(models, extra) for _ in range(demos)]
+            runs = [_demo(models, t, extra) for _ in range(demos)]
             result["checks"][f"demo_{name}"] = {"falls": sum(r["falls"] for r in runs), "episodes": len(runs), "limit": 0,
                                                 "passed": all(r["falls"] == 0 and r["behaviors_run"][-1] == "stand" for r in runs),
                                                 "runs": runs}
