@@ -41,6 +41,8 @@ $PY -m training.plots runs/stop_type0_sweep docs/img/stop_type0_sweep_curve.png
 $PY -m training.plots runs/stop_type0_top docs/img/stop_type0_top_curve.png
 $PY -m training.plots runs/stop_type0_v3 docs/img/stop_type0_v3_curve.png
 $PY -m training.plots runs/stop_type0_std docs/img/stop_type0_std_curve.png
+$PY -m training.plots runs/sprint_type1_from0 docs/img/sprint_type1_from0_curve.png
+$PY -m training.plots runs/stop_type1_from0_v2 docs/img/stop_type1_from0_v2_curve.png
 $PY benchmarks/handover_gate.py --sprint-model runs/sprint_type0_explore/sprint_90.5M.onnx \
     --stop-model runs/stop_type0_v3/stop_42.9M_for_90.5M_sprint.onnx --extent 4.0 --phases 5 --episodes 300 \
     --raw benchmarks/handover_gate_v3_42.9M.npz --out benchmarks/handover_gate_v3_42.9M.json > /dev/null  # gait-phase gate
