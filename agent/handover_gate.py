@@ -46,7 +46,9 @@ def resolve_gate(lean_deg: float | None, acc_y_mps2: float | None, max_steps: in
     """The gate in force: an explicit ``lean_deg`` (with ``acc_y_mps2``; inf = none), else the one
     the stop model's ``metadata`` records (``handover_gate_lean_deg``/``_acc_y_mps2``), else None.
     The wait: an explicit ``max_steps``, else the model's ``handover_gate_max_steps``, else
-    ``MAX_WAIT_STEPS``."""
+    ``MAX_WAIT_STEPS``. A negative explicit ``max_steps`` is refused (ValueError)."""
+    if max_steps is not None and max_steps < 0:
+        raise ValueError(f"gate_max_steps must be >= 0, got {max_steps}")
     if lean_deg is None:
         lean_deg = getattr(metadata, "handover_gate_lean_deg", None)
         acc_y_mps2 = getattr(metadata, "handover_gate_acc_y_mps2", None)

@@ -38,6 +38,12 @@ STOP_CHECKS = (  # name, extents, episodes per extent, seed, most falls allowed
 DEMOS = (("sprint_20s", ["--seconds", "20"]), ("target_-4_0", ["--target", "-4", "0", "--seconds", "20"]))
 
 
+def _span(rows: list[dict[str, Any]], key: str) -> list[float | None]:
+    """[min, max] of ``key`` over the extents' rows (None when there are none)."""
+    vals = [r[key] for r in rows]
+    return [min(vals), max(vals)] if vals else [None, None]
+
+
 def _demo(models: Path, robot_type: int, extra: list[str]) -> dict[str, Any]:
     """One ``agent --behavior sprint`` run on the embedded simulator with the pair in ``models``."""
     agent = Path(sys.executable).with_name("agent")
@@ -64,11 +70,8 @@ def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, 
         result["checks"][name] = {
             "falls": r["falls"], "episodes": r["episodes"], "limit": limit, "passed": r["falls"] <= limit,
             "sprint_falls": r.get("sprint_falls", 0), "gate": r.get("gate"),
-            "max_speed_mps": max((e["max_speed_mps"] for e in rows), default=None),
-            "stop_distance_m": [min((e["stop_distance_m"] for e in rows), default=None),
-                                max((e["stop_distance_m"] for e in rows), default=None)],
-            "rotation_deg": [min((e["rotation_deg"] for e in rows), default=None),
-                             max((e["rotation_deg"] for e in rows), default=None)]}
+            "max_speed_mps": _span(rows, "max_speed_mps")[1],
+            "stop_distance_m": _span(rows, "stop_distance_m"), "rotation_deg": _span(rows, "rotation_deg")}
     t = load_batch_policy(sprint_model, "sprint").metadata.robot_type
     result["robot_type"] = t
     with tempfile.TemporaryDirectory() as tmp:

@@ -83,7 +83,7 @@ class Episode:
     early_handover: bool = False
     handover_obs: np.ndarray | None = None
     handover_lean_deg: float = float("nan")
-    handover_acc_y_mps2: float = float("nan")  # the world model's forward specific force then (torso y)
+    handover_acc_y_mps2: float = float("nan")  # the accelerometer's forward (torso y) specific force then (m/s^2)
 
 
 def _sprint_end_index(rec: Recording, i: int, proto: SprintProtocol) -> tuple[int, str]:

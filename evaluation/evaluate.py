@@ -82,8 +82,6 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     the stop model's metadata records (``handover_gate_*``) applies unless ``model_gate`` is False."""
     from training.envs import STEP_S
 
-    if gate_max_steps is not None and gate_max_steps < 0:
-        raise ValueError(f"gate_max_steps must be >= 0, got {gate_max_steps}")
     rand = _randomize_pairs(randomize)
     load_batch_policy(sprint_model, "sprint")
     meta = load_batch_policy(stop_model, "stop").metadata
@@ -110,7 +108,7 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
         eps: list[dict[str, Any]] = []
         for j in range(len(sizes)):
             by_phase = [got[(i, j, k)] for k in range(phases)]
-            eps.extend(by_phase[0] if gate is None else S.gated_episodes(by_phase, gate.lean_deg, STEP_S, gate.acc_y_mps2))
+            eps.extend(by_phase[0] if gate is None else S.gated_episodes(by_phase, gate, STEP_S))
         rows.append(S.stop_extent_summary(e, eps))
     result = S.stop_summary(rows)
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,

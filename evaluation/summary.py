@@ -176,22 +176,19 @@ def first_open_phase(ok: np.ndarray) -> np.ndarray:
     return np.where(ok.any(axis=0), np.argmax(ok, axis=0), ok.shape[0] - 1)
 
 
-def gated_episodes(by_phase: Sequence[Sequence[dict[str, Any]]], gate_lean_deg: float, step_s: float,
-                   gate_acc_y_mps2: float | None = None) -> list[dict[str, Any]]:
+def gated_episodes(by_phase: Sequence[Sequence[dict[str, Any]]], gate: Any, step_s: float) -> list[dict[str, Any]]:
     """A gated hand-over from the same robots handed over at consecutive policy steps.
 
     ``by_phase[k][r]``: robot ``r``'s stop-episode metrics when handed over ``k`` steps late
-    (same prelude in every phase). Each robot takes the first phase whose hand-over lean
-    (the world model's, ``handover_lean_deg``) is at most ``gate_lean_deg`` (and, if given,
-    whose forward specific force ``handover_acc_y_mps2`` is at most ``gate_acc_y_mps2``),
-    else the last one; the chosen metrics gain ``gate_delay_s`` (``k * step_s``)."""
-    from agent.handover_gate import HandoverGate
-
+    (same prelude in every phase). Each robot takes the first phase that ``gate``
+    (``agent.handover_gate.HandoverGate``) opens at, from the hand-over lean ``handover_lean_deg``
+    and, if the gate has the term, forward specific force ``handover_acc_y_mps2``; else the
+    last one. The chosen metrics gain ``gate_delay_s`` (``k * step_s``)."""
     def field(key: str) -> np.ndarray:
         return np.array([[e[key] for e in phase] for phase in by_phase], float)
 
-    acc = None if gate_acc_y_mps2 is None else field("handover_acc_y_mps2")  # only read when the gate has the term
-    first = first_open_phase(HandoverGate(gate_lean_deg, gate_acc_y_mps2).is_open(field("handover_lean_deg"), acc))
+    acc = None if gate.acc_y_mps2 is None else field("handover_acc_y_mps2")  # only read when the gate has the term
+    first = first_open_phase(gate.is_open(field("handover_lean_deg"), acc))
     return [{**by_phase[k][r], "gate_delay_s": float(k * step_s)} for r, k in enumerate(first.tolist())]
 
 

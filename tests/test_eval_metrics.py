@@ -174,15 +174,16 @@ def test_stop_summary_counts_falls_after_the_hand_over_with_time_and_side():
 
 
 def test_gated_episodes_take_each_robots_first_open_phase():
+    from agent.handover_gate import HandoverGate
     from evaluation import summary as s
 
     lean = [[30.0, 20.0, 40.0], [25.0, 35.0, 41.0], [10.0, 10.0, 42.0]]  # phase k, robot r
     by_phase = [[{"handover_lean_deg": v, "phase": k} for v in row] for k, row in enumerate(lean)]
-    got = s.gated_episodes(by_phase, 26.0, 0.06)
+    got = s.gated_episodes(by_phase, HandoverGate(26.0), 0.06)
     assert [e["phase"] for e in got] == [1, 0, 2]  # robot 2 never opens: the last phase
     assert [e["gate_delay_s"] for e in got] == pytest.approx([0.06, 0.0, 0.12])
     np.testing.assert_array_equal(s.first_open_phase(np.array(lean) <= 26.0), [1, 0, 2])
     for k, phase in enumerate(by_phase):  # robot 1's phase 0 is pushed forward (+4 m/s^2), later ones not
         for r, e in enumerate(phase):
             e["handover_acc_y_mps2"] = 4.0 if (k, r) == (0, 1) else -5.0
-    assert [e["phase"] for e in s.gated_episodes(by_phase, 26.0, 0.06, gate_acc_y_mps2=0.0)] == [1, 2, 2]
+    assert [e["phase"] for e in s.gated_episodes(by_phase, HandoverGate(26.0, 0.0), 0.06)] == [1, 2, 2]

@@ -44,3 +44,10 @@ def test_the_gate_survives_the_model_metadata_and_bad_values_are_refused():
         with pytest.raises(ModelError, match=f"stop.onnx: metadata key '{key}' has a bad value"):
             PolicyMetadata.from_props(props, source="stop.onnx")
     assert dataclasses.replace(meta, handover_gate_max_steps=None).to_props()["handover_gate_max_steps"] == "None"
+
+
+def test_a_negative_wait_is_refused_wherever_the_gate_is_resolved():
+    with pytest.raises(ValueError, match="gate_max_steps must be >= 0"):
+        resolve_gate(26.0, None, -1)
+    with pytest.raises(ValueError, match="gate_max_steps must be >= 0"):
+        resolve_gate(None, None, -1)  # even with no gate in force: a user's mistake is not ignored
