@@ -79,6 +79,7 @@ def test_zpredictor_evaluate_measures_the_shipped_predictor_without_refitting(tm
     assert learned["running"]["n"] > 0 and learned["flight"]["n"] > 0
     assert sum(learned[p]["n"] for p in zp.PHASES) == learned["all"]["n"] == legkin["all"]["n"]
     assert 0.0 < learned["all"]["mae_m"] < 0.011 and 0.0 < legkin["all"]["mae_m"] < 0.011
+    assert learned["all"]["mae_m"] < legkin["all"]["mae_m"]  # the fit improves on the kinematics it refines
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "other"}')
     assert zp.main(["--evaluate", str(bad), "--robots", "2", "--cycles", "30"]) == 2
