@@ -46,6 +46,7 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
+from agent.handover_gate import HandoverGate, resolve_gate
 from evaluation import metrics as M
 from evaluation import summary as S
 from evaluation.embedded import MAGMA_BALL_M, PAPER_FINISH_X_M, PAPER_START_X_M, Episode
@@ -418,14 +419,14 @@ class TimedHandover:
         return reply
 
 
-def _stop_loop(robot: Any, init: Any, models_dir: Path, extent_s: float, gate: Any = "model") -> TimedHandover:
-    """The runtime's sprint -> stop loop, handing over after ``extent_s`` through ``gate``
-    (``agent.handover_gate.HandoverGate``; None: at once; "model": the stop model's); the stop
-    behaviour never ends itself."""
+def _stop_loop(robot: Any, init: Any, models_dir: Path, extent_s: float,
+               gate: HandoverGate | None = None) -> TimedHandover:
+    """The runtime's sprint -> stop loop, handing over after ``extent_s`` through ``gate`` (resolved
+    by the caller, ``agent.handover_gate.resolve_gate``; None: at once); the stop behaviour never
+    ends itself."""
     from agent.runtime import build_loop
 
-    lean, acc, wait = (None, None, None) if gate == "model" else \
-        (math.inf, None, None) if gate is None else (gate.lean_deg, gate.acc_y_mps2, gate.max_steps)
+    lean, acc, wait = (math.inf, None, None) if gate is None else (gate.lean_deg, gate.acc_y_mps2, gate.max_steps)
     loop = build_loop(robot, init, behavior="sprint", models_dir=models_dir, stop_gate_lean_deg=lean,
                       stop_gate_acc_y_mps2=acc, stop_gate_max_steps=wait)
     stop = loop.scheduler.behavior("stop")
@@ -437,7 +438,8 @@ def _stop_loop(robot: Any, init: Any, models_dir: Path, extent_s: float, gate: A
 
 
 def run_external_stop_episode(conn: Any, trainer: Any, robot: Any, init: Any, models_dir: Path, extent_s: float,
-                              first_message: str | None, cfg: Any = None, gate: Any = "model") -> tuple[Episode | None, str]:
+                              first_message: str | None, cfg: Any = None,
+                              gate: HandoverGate | None = None) -> tuple[Episode | None, str]:
     """One stop episode: sprint from (-14, 0) for ``extent_s``, then (through ``gate``, as ``_stop_loop``)
     stop until the success test, a fall or the time limit (``cfg``: ``training.config.StopConfig``)."""
     from training.config import StopConfig
@@ -494,8 +496,6 @@ def evaluate_stop_external(sprint_model: str, stop_model: str, host: str, port: 
     The runtime's scheduler hands over through the gate (``gate_*`` as there: explicit, else the stop
     model's unless ``model_gate`` is False); each robot waits for it in its own run, so one run an episode."""
     from tqdm import tqdm
-
-    from agent.handover_gate import resolve_gate
 
     load_batch_policy(sprint_model, "sprint")
     meta = load_batch_policy(stop_model, "stop").metadata
