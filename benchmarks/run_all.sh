@@ -43,6 +43,10 @@ $PY -m training.plots runs/stop_type0_v3 docs/img/stop_type0_v3_curve.png
 $PY -m training.plots runs/stop_type0_std docs/img/stop_type0_std_curve.png
 $PY -m training.plots runs/sprint_type1_from0 docs/img/sprint_type1_from0_curve.png
 $PY -m training.plots runs/stop_type1_from0_v2 docs/img/stop_type1_from0_v2_curve.png
+$PY -m training.plots runs/sprint_type2_from0_v2 docs/img/sprint_type2_from0_v2_curve.png
+$PY -m training.plots runs/stop_type2_from0_v3 docs/img/stop_type2_from0_v3_curve.png
+$PY -m training.plots runs/sprint_type3_from0 docs/img/sprint_type3_from0_curve.png
+$PY -m training.plots runs/stop_type3_from0_v2 docs/img/stop_type3_from0_v2_curve.png
 $PY benchmarks/handover_gate.py --sprint-model runs/sprint_type0_explore/sprint_90.5M.onnx \
     --stop-model runs/stop_type0_v3/stop_42.9M_for_90.5M_sprint.onnx --extent 4.0 --phases 5 --episodes 300 \
     --raw benchmarks/handover_gate_v3_42.9M.npz --out benchmarks/handover_gate_v3_42.9M.json > /dev/null  # gait-phase gate
@@ -74,6 +78,10 @@ $PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-mode
     --sprint-episodes 0 --demos 1 --out benchmarks/check_pair_shipped.json          # the shipping rule, type 0
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type1.onnx --stop-model models/stop_type1.onnx \
     --out benchmarks/check_pair_type1_s14.json || true                               # type 1 (misses seed 7)
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type2.onnx --stop-model models/stop_type2.onnx \
+    --out benchmarks/check_pair_type2_s15.json                                       # type 2
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type3.onnx --stop-model models/stop_type3.onnx \
+    --out benchmarks/check_pair_type3_s15.json                                       # type 3
 $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_97.9M.onnx --episodes 1000 --workers 2 \
     --out benchmarks/eval_sprint_type0_more_97.9M.json --no-progress > /dev/null     # the unshipped continuation
 echo done
