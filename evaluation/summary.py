@@ -8,11 +8,14 @@ aggregators combine many of them. Only the functions of ``evaluation.metrics`` c
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from evaluation import metrics as M
+
+if TYPE_CHECKING:
+    from agent.handover_gate import HandoverGate
 
 #: Fig. 3 starting lines: every 0.5 m from the start.
 LINE_STEP_M = 0.5
@@ -176,14 +179,14 @@ def first_open_phase(ok: np.ndarray) -> np.ndarray:
     return np.where(ok.any(axis=0), np.argmax(ok, axis=0), ok.shape[0] - 1)
 
 
-def gated_episodes(by_phase: Sequence[Sequence[dict[str, Any]]], gate: Any, step_s: float) -> list[dict[str, Any]]:
+def gated_episodes(by_phase: Sequence[Sequence[dict[str, Any]]], gate: HandoverGate,
+                   step_s: float) -> list[dict[str, Any]]:
     """A gated hand-over from the same robots handed over at consecutive policy steps.
 
     ``by_phase[k][r]``: robot ``r``'s stop-episode metrics when handed over ``k`` steps late
-    (same prelude in every phase). Each robot takes the first phase that ``gate``
-    (``agent.handover_gate.HandoverGate``) opens at, from the hand-over lean ``handover_lean_deg``
-    and, if the gate has the term, forward specific force ``handover_acc_y_mps2``; else the
-    last one. The chosen metrics gain ``gate_delay_s`` (``k * step_s``)."""
+    (same prelude in every phase). Each robot takes the first phase that ``gate`` opens at, from
+    the hand-over lean ``handover_lean_deg`` and, if the gate has the term, forward specific force
+    ``handover_acc_y_mps2``; else the last one. The chosen metrics gain ``gate_delay_s`` (``k * step_s``)."""
     def field(key: str) -> np.ndarray:
         return np.array([[e[key] for e in phase] for phase in by_phase], float)
 
