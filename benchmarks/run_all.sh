@@ -84,4 +84,23 @@ $PY benchmarks/check_pair.py --sprint-model models/sprint_type3.onnx --stop-mode
     --out benchmarks/check_pair_type3_s15.json                                       # type 3
 $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_97.9M.onnx --episodes 1000 --workers 2 \
     --out benchmarks/eval_sprint_type0_more_97.9M.json --no-progress > /dev/null     # the unshipped continuation
+for zp in "models/sprint_type0.onnx zpredictor_on_sprint_type0" "runs/sprint_type0_more/sprint_97.9M.onnx zpredictor_on_sprint_type0_more_97.9M"; do
+  set -- $zp  # the refitted z-predictor on fresh rollouts (the fit used seeds 0 and 1)
+  $PY -m training.zpredictor --evaluate models/zpredictor_type0.json --sprint-model $1 --seed 10 > benchmarks/$2.json
+done
+EV="--workers 2 --no-progress"
+$BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_102.1M.onnx --episodes 200 $EV \
+    --out benchmarks/eval_sprint_type0_more_102.1M_200.json > /dev/null              # fall_penalty 3 screens
+$BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_103.1M.onnx --episodes 1000 $EV \
+    --out benchmarks/eval_sprint_type0_more_103.1M.json > /dev/null
+$BIN/agent-eval sprint --model runs/sprint_type2_from0_v2/sprint_3.4M.onnx --episodes 200 $EV \
+    --out benchmarks/eval_sprint_type2_from0_v2_3.4M.json > /dev/null
+$BIN/agent-eval sprint --model runs/sprint_type3_from0/sprint_18.5M.onnx --episodes 200 $EV \
+    --out benchmarks/eval_sprint_type3_from0_18.5M.json > /dev/null
+$BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_2.5M.onnx --episodes 200 $EV \
+    --out benchmarks/eval_sprint_type4_from0_v2_2.5M.json > /dev/null
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model models/stop_type0.onnx \
+    --sprint-episodes 0 --out benchmarks/check_pair_type0_103.1M_shipped_stop.json || true  # the old stop fails behind it
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx \
+    --stop-model runs/stop_type0_for103/stop_1.8M.onnx --sprint-episodes 0 --out benchmarks/check_pair_type0_s15.json
 echo done
