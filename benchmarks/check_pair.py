@@ -1,7 +1,7 @@
 """The shipping rule for a sprint + stop pair (any robot type), in one command.
 
     .venv/bin/python benchmarks/check_pair.py --sprint-model S.onnx --stop-model P.onnx \
-        [--sprint-episodes 1000] [--demos 3] --out benchmarks/check_pair_X.json
+        [--sprint-episodes 1000] [--demos 10] --out benchmarks/check_pair_X.json
 
 The rule (fixed in session 8, before any of these pairs was measured): with the hand-over
 gate the stop model records,
@@ -11,6 +11,8 @@ gate the stop model records,
 * the demos stand: ``agent --behavior sprint --seconds 20`` and ``--target -4 0`` end with
   0 falls (``--demos`` runs of each: the embedded server, like the real one, idles at 50 Hz
   until the agent connects, so the vision phase and the result differ from run to run).
+  Ten runs of each since session 16 (three before): the 103.10M type-0 sprint with its
+  fine-tuned stop stood in 3 of 3 target demos in session 15 and fell in 5 of 20 in session 16.
 
 The sprint's own figures (``agent-eval sprint``, 28 m runs + magma runs) are measured and
 reported beside them (``--sprint-episodes``; 0 skips them).
@@ -54,7 +56,7 @@ def _demo(models: Path, robot_type: int, extra: list[str]) -> dict[str, Any]:
     return {k: s[k] for k in ("falls", "distance_m", "avg_speed_mps", "end_xy_m", "behaviors_run")}
 
 
-def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, demos: int = 3,
+def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, demos: int = 10,
                workers: int = 2) -> dict[str, Any]:
     """Every check of the rule, each with its falls, limit and verdict; ``passed`` for all of them."""
     result: dict[str, Any] = {"sprint_model": sprint_model, "stop_model": stop_model, "checks": {}}
@@ -92,7 +94,7 @@ def main() -> int:
     ap.add_argument("--sprint-model", required=True)
     ap.add_argument("--stop-model", required=True)
     ap.add_argument("--sprint-episodes", type=int, default=1000)
-    ap.add_argument("--demos", type=int, default=3)
+    ap.add_argument("--demos", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()

@@ -75,7 +75,7 @@ $PY benchmarks/stop_alternatives.py chain --slow models/sprint_type0.onnx --stop
 $PY benchmarks/stop_alternatives.py ensemble runs/stop_type0_v3/stop_{42.9M,44.5M,45.7M,46.7M,47.5M}_for_90.5M_sprint.onnx \
     --out benchmarks/stop_ensemble_v3_5.json  # against stop_ensemble_v3_47.5M_alone.json
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
-    --sprint-episodes 0 --demos 1 --out benchmarks/check_pair_shipped.json          # the shipping rule, type 0
+    --sprint-episodes 0 --out benchmarks/check_pair_shipped.json          # the shipping rule, type 0
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type1.onnx --stop-model models/stop_type1.onnx \
     --out benchmarks/check_pair_type1_s14.json || true                               # type 1 (misses seed 7)
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type2.onnx --stop-model models/stop_type2.onnx \
