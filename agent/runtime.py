@@ -30,7 +30,7 @@ from agent.perception import Perception, PerceptionBatch
 from agent.protocol.errors import ProtocolError
 from agent.robot import RobotSpec
 from agent.scheduler import Scheduler
-from agent.worldmodel import WorldModel, WorldState, ZPredictor, heading_to_point_deg, with_target
+from agent.worldmodel import WorldModel, WorldState, ZPredictor, aim_at_point
 from agent.scheduler import Plan
 from behaviors.base import BehaviorContext, BuildOptions, MotorCommand
 from behaviors.registry import BehaviorRegistry, create_registry
@@ -208,8 +208,8 @@ class ControlLoop:
 
     def _context(self, vision: bool, time_left_s: float | None) -> BehaviorContext:
         s = self.state
-        if self.target_m is not None and s.pos_valid[0]:
-            s = with_target(s, heading_to_point_deg(s, np.asarray(self.target_m)))
+        if self.target_m is not None and s.pos_valid[0]:  # the stop keeps the aim of its hand-over
+            s = aim_at_point(s, np.asarray(self.target_m), hold=self.scheduler.current == "stop")
             self.state = s
         obs_fn = self._observation_fn()
         return BehaviorContext(

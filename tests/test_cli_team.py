@@ -109,3 +109,16 @@ def test_sprint_stop_alias_runs_sprint_towards_the_target(tmp_path):
     assert proc.returncode == 0, proc.stderr
     s = json.loads(proc.stdout.strip().splitlines()[-1])
     assert s["behavior"] == "sprint" and "sprint" in s["behaviors_run"]
+
+
+def test_sprint_stop_with_the_shipped_models_stops_at_the_target_standing():
+    """The shipped type-0 pair runs to (-4, 0) and stands there. Before the aim was held near the
+    target (``aim_at_point``) the sprint turned into the last metre's drift and the stop fell in
+    1 of 4 such runs (5/10 with type 4's fine-tuned pair)."""
+    pytest.importorskip("mujoco")
+    proc = subprocess.run([sys.executable, "-m", "agent.cli", "--behavior", "sprint-stop", "--target", "-4", "0",
+                           "--seconds", "14", "--json"], capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert s["falls"] == 0 and s["behaviors_run"][-2:] == ["stop", "stand"], s["behaviors_run"]
+    assert abs(s["end_xy_m"][0] - -4.0) < 1.0 and abs(s["end_xy_m"][1]) < 0.6, s["end_xy_m"]

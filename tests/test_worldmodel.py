@@ -11,7 +11,7 @@ from agent.inspect_trace import default_parser, inspect_trace, read_trace, telep
 from agent.paths import traces_dir
 from agent.perception import PerceptionBatch
 from agent.robot import get_robot
-from agent.worldmodel import WorldModel, reset_counter, with_target
+from agent.worldmodel import AIM_HOLD_WITHIN_M, WorldModel, WorldState, aim_at_point, reset_counter, with_target
 
 TRACES = traces_dir()
 pytestmark = pytest.mark.skipif(not TRACES.exists(), reason="shared traces not available")
@@ -95,6 +95,23 @@ def test_counter_target_and_derivatives():
     prev, cur = states[-2], states[-1]
     np.testing.assert_allclose(cur.d_joint_dps, (cur.joint_deg - prev.joint_deg) / 0.02)
     np.testing.assert_allclose(cur.d_gyro_dps2, (cur.gyro_dps - prev.gyro_dps) / 0.02)
+
+
+def test_aim_at_a_point_is_held_near_it_and_while_stopping():
+    """The direction to the target is re-aimed far from it, held within AIM_HOLD_WITHIN_M (where a
+    0.2 m lateral offset turned it by 11 deg at 1 m and the stop fell in 1 of 4 target demos) and
+    wherever ``hold`` is set (a stop keeps the aim of its hand-over)."""
+    target = np.array([-4.0, 0.5])
+    st = WorldState.zeros(3, 20, 2)
+    st.pos_xy_m[:] = [[-10.0, 0.0], [-10.0, 0.0], [-10.0, 0.0]]
+    st = aim_at_point(st, target)
+    np.testing.assert_allclose(st.target_heading_deg, np.degrees(np.arctan2(0.5, 6.0)))
+    aimed = st.target_heading_deg.copy()
+    # robot 0 closes in (and drifts sideways), robot 1 stays far but holds, robot 2 moves far off
+    st.pos_xy_m[:] = [[-4.0 - AIM_HOLD_WITHIN_M + 0.2, 0.3], [-9.0, 1.0], [-9.0, 3.0]]
+    st = aim_at_point(st, target, hold=np.array([False, True, False]))
+    np.testing.assert_allclose(st.target_heading_deg[:2], aimed[:2])
+    np.testing.assert_allclose(st.target_heading_deg[2], np.degrees(np.arctan2(-2.5, 5.0)))
 
 
 def test_heading_reference_uses_hj1_of_the_vision_cycle():

@@ -77,6 +77,24 @@ def heading_to_point_deg(state: WorldState, point_xy_m: np.ndarray) -> np.ndarra
     return np.degrees(np.arctan2(d[..., 1], d[..., 0]))
 
 
+#: Within this distance (m) of its target the direction to it is ill-conditioned (a 0.2 m
+#: sideways offset turns it by 4 deg at 3 m, 11 deg at 1 m, up to 180 deg as the robot passes
+#: the point), so the aim is held (``aim_at_point``).
+AIM_HOLD_WITHIN_M = 3.0
+
+
+def aim_at_point(state: WorldState, point_xy_m: np.ndarray, hold: np.ndarray | bool = False,
+                 hold_within_m: float = AIM_HOLD_WITHIN_M) -> WorldState:
+    """A state aimed at team-frame points (N, 2) or (2,): the target direction is the direction
+    to the point, except where ``hold`` or the robot is within ``hold_within_m`` of it, which
+    keep the aim they had. A stop is trained with the direction it had at the hand-over (the
+    orientation input stays near 0); re-aiming while it brakes past the point would swing that
+    input by up to 180 deg."""
+    d = np.asarray(point_xy_m, float) - state.pos_xy_m
+    keep = np.asarray(hold, bool) | (np.hypot(d[..., 0], d[..., 1]) < hold_within_m)
+    return with_target(state, np.where(keep, state.target_heading_deg, heading_to_point_deg(state, point_xy_m)))
+
+
 def reset_counter(state: WorldState, mask: np.ndarray | bool = True) -> WorldState:
     """Counter set to 0 where ``mask`` (the behaviour does this when the robot is stopped)."""
     return replace(state, counter=np.where(mask, 0, state.counter).astype(np.int32))
