@@ -103,4 +103,8 @@ $PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M
     --sprint-episodes 0 --out benchmarks/check_pair_type0_103.1M_shipped_stop.json || true  # the old stop fails behind it
 $PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx \
     --stop-model runs/stop_type0_for103/stop_1.8M.onnx --sprint-episodes 0 --out benchmarks/check_pair_type0_s15.json
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx \
+    --stop-model runs/stop_type0_for103/stop_1.8M.onnx --sprint-episodes 0 --out benchmarks/check_pair_type0_s16.json  # shipped in session 16
+$PY -m training.plots runs/sprint_type0_more docs/img/sprint_type0_more_curve.png
+$PY -m training.plots runs/stop_type0_for103 docs/img/stop_type0_for103_curve.png
 echo done
