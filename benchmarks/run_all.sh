@@ -107,4 +107,10 @@ $PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M
     --stop-model runs/stop_type0_for103/stop_1.8M.onnx --sprint-episodes 0 --out benchmarks/check_pair_type0_s16.json  # shipped in session 16
 $PY -m training.plots runs/sprint_type0_more docs/img/sprint_type0_more_curve.png
 $PY -m training.plots runs/stop_type0_for103 docs/img/stop_type0_for103_curve.png
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model models/stop_type4.onnx \
+    --out benchmarks/check_pair_type4_s16.json                                       # type 4
+$BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --episodes 200 --workers 2 \
+    --out benchmarks/eval_sprint_type4_from0_v2_8.4M.json --no-progress > /dev/null
+$PY -m training.plots runs/sprint_type4_from0_v2 docs/img/sprint_type4_from0_v2_curve.png
+$PY -m training.plots runs/stop_type4_from0_v2 docs/img/stop_type4_from0_v2_curve.png
 echo done
