@@ -146,6 +146,34 @@ def test_stop_reward_penalises_a_fall_and_pays_success_the_remaining_survival():
     np.testing.assert_allclose(stop_reward(prev, dist, fell, success, np.array([40, 40, 40]), v2), [3.0, 2.0, 3.0])
 
 
+def test_stop_travel_penalty_pays_per_metre_of_torso_path_after_the_hand_over():
+    """Two identical worlds handed over from the shipped sprint: with ``travel_penalty_per_m`` each
+    step pays exactly that much less per metre of horizontal torso path."""
+    from training.envs import OnnxBatchPolicy, stop_reward
+
+    sprint = OnnxBatchPolicy(str(Path(__file__).resolve().parent.parent / "models" / "sprint_type0.onnx"))
+    k = 100.0
+    base = StopEnv(0, 2, seed=5, cfg=StopConfig(run_min_s=0.6, run_max_s=0.9), sprint_policy=sprint)
+    pen = StopEnv(0, 2, seed=5, cfg=StopConfig(run_min_s=0.6, run_max_s=0.9, travel_penalty_per_m=k), sprint_policy=sprint)
+    base.reset(), pen.reset()
+    act = np.zeros((2, base.sim.act_dim))
+    paths = []
+    for _ in range(5):
+        p0 = pen.sim.world.torso_pos_m()[pen.slot_robot, :2].copy()
+        _, r0, *_ = base.step(act)
+        _, r1, term, trunc, _ = pen.step(act)
+        if (term | trunc).any():  # the slot took a new robot: its path is not this step's
+            break
+        step_m = np.linalg.norm(pen.sim.world.torso_pos_m()[pen.slot_robot, :2] - p0, axis=1)
+        np.testing.assert_allclose(r1, r0 - k * step_m, atol=1e-4)
+        paths.append(step_m)
+    assert np.sum(paths) > 0.1, "a robot handed over at a run keeps moving"
+    with pytest.raises(ValueError):
+        StopConfig(travel_penalty_per_m=-1.0)
+    np.testing.assert_allclose(stop_reward(np.ones(1), np.ones(1), np.zeros(1, bool), np.zeros(1, bool), np.ones(1),
+                                           StopConfig(travel_penalty_per_m=50.0), np.array([0.02])), [0.0])
+
+
 def test_stop_preludes_run_the_pure_sprint_until_the_hand_over():
     """A prelude longer than the take-over delay (1 s) is not pulled towards the stop pose, also
     for the robots the slots pointed at before the first hand-over (robot e of slot e)."""

@@ -122,8 +122,14 @@ class StopConfig:
     # robots that are due, the one leaning forward most (the evaluation's stop falls come
     # from the larger leans) instead of the most overdue; 0 = always the most overdue
     lean_pick_prob: float = 0.0
+    # stopping distance: every step also pays ``-travel_penalty_per_m`` per metre of horizontal
+    # torso path, so an episode pays it per metre travelled after the hand-over (the stop
+    # needs 0.8-0.9 m from ~2 m/s; the target is 0.72 m); 0 = off
+    travel_penalty_per_m: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.travel_penalty_per_m < 0.0:
+            raise ValueError(f"travel_penalty_per_m must be >= 0, got {self.travel_penalty_per_m}")
         for name in ("focus_prob", "lean_pick_prob"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")

@@ -590,7 +590,8 @@ class StopEnv(_BatchedTaskEnv):
                                   np.degrees(sim.world.torso_angvel_rad_s()[r]), c) & ~fell
         self.stable_steps = np.where(stable, self.stable_steps + 1, 0)
         success = self.stable_steps >= self.stable_steps_needed
-        rew = stop_reward(self.prev_dist, dist, fell, success, self.max_steps - self.steps, c)
+        travel_m = np.linalg.norm(sim.world.torso_pos_m()[r, :2] - pos0[:, :2], axis=1)
+        rew = stop_reward(self.prev_dist, dist, fell, success, self.max_steps - self.steps, c, travel_m)
         self.prev_dist = dist
         term = fell | success
         trunc = (self.steps >= self.max_steps) & ~term
@@ -600,12 +601,15 @@ class StopEnv(_BatchedTaskEnv):
 
 
 def stop_reward(prev_dist_deg: np.ndarray, dist_deg: np.ndarray, fell: np.ndarray, success: np.ndarray,
-                steps_left: np.ndarray, cfg: StopConfig) -> np.ndarray:
+                steps_left: np.ndarray, cfg: StopConfig, travel_m: np.ndarray | float = 0.0) -> np.ndarray:
     """The stop task's per-step reward (module docstring): pose progress (deg) + survive bonus,
-    ``-fall_penalty`` on a fall, the bonus of ``steps_left`` (to the time limit) on success."""
+    ``-fall_penalty`` on a fall, the bonus of ``steps_left`` (to the time limit) on success,
+    ``-travel_penalty_per_m`` per metre of this step's horizontal torso path ``travel_m``."""
     rew = (prev_dist_deg - dist_deg) + np.where(fell, -cfg.fall_penalty, cfg.survive_bonus)
     if cfg.success_pays_remaining:
         rew = rew + np.where(success, cfg.survive_bonus * np.maximum(steps_left, 0), 0.0)
+    if cfg.travel_penalty_per_m:
+        rew = rew - cfg.travel_penalty_per_m * np.asarray(travel_m, float)
     return rew
 
 
