@@ -113,13 +113,15 @@ $BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --epi
     --out benchmarks/eval_sprint_type4_from0_v2_8.4M.json --no-progress > /dev/null
 $PY -m training.plots runs/sprint_type4_from0_v2 docs/img/sprint_type4_from0_v2_curve.png
 $PY -m training.plots runs/stop_type4_from0_v2 docs/img/stop_type4_from0_v2_curve.png
-T17=runs/stop_type0_travel/stop_1.7M.onnx; B=benchmarks/eval_stop_type0_travel_1.7M  # the travel penalty
-for s in 7 0; do
-  $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model $T17 --extents 4.0 --episodes-per-extent 100 \
-      --seed $s --workers 2 --no-progress --out ${B}_top_seed$s.json > /dev/null
+for T in 1.7M 2.4M; do  # the travel penalty
+  M=runs/stop_type0_travel/stop_$T.onnx; B=benchmarks/eval_stop_type0_travel_$T
+  for s in 7 0; do
+    $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model $M --extents 4.0 --episodes-per-extent 100 \
+        --seed $s --workers 2 --no-progress --out ${B}_top_seed$s.json > /dev/null
+  done
+  $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model $M --extents 0.42:1.80:0.06 \
+      --episodes-per-extent 10 --seed 0 --workers 2 --no-progress --out ${B}_sweep.json > /dev/null
 done
-$BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model $T17 --extents 0.42:1.80:0.06 \
-    --episodes-per-extent 10 --seed 0 --workers 2 --no-progress --out ${B}_sweep.json > /dev/null
 $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_109.5M.onnx --episodes 200 --workers 2 \
     --out benchmarks/eval_sprint_type0_more_109.5M_200.json --no-progress > /dev/null
 echo done
