@@ -149,9 +149,10 @@ def test_stop_reward_penalises_a_fall_and_pays_success_the_remaining_survival():
 def test_stop_travel_penalty_pays_per_metre_of_torso_path_after_the_hand_over():
     """Two identical worlds handed over from the shipped sprint: with ``travel_penalty_per_m`` each
     step pays exactly that much less per metre of horizontal torso path."""
+    from agent.paths import models_dir
     from training.envs import OnnxBatchPolicy, stop_reward
 
-    sprint = OnnxBatchPolicy(str(Path(__file__).resolve().parent.parent / "models" / "sprint_type0.onnx"))
+    sprint = OnnxBatchPolicy(str(models_dir() / "sprint_type0.onnx"))
     k = 100.0
     base = StopEnv(0, 2, seed=5, cfg=StopConfig(run_min_s=0.6, run_max_s=0.9), sprint_policy=sprint)
     pen = StopEnv(0, 2, seed=5, cfg=StopConfig(run_min_s=0.6, run_max_s=0.9, travel_penalty_per_m=k), sprint_policy=sprint)

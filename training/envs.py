@@ -583,14 +583,15 @@ class StopEnv(_BatchedTaskEnv):
         self._advance(np.asarray(actions))
         self.steps += 1
         r = self.slot_robot
-        z = sim.world.torso_pos_m()[r, 2]
+        pos = self._env_pos_m()
+        z = pos[:, 2]
         dist = self._joint_dist_deg()
         fell = z < c.fall_z_m
         stable = stop_pose_stable(sim.world.joint_deg()[r][:, sim.body_idx], self.target_deg,
                                   np.degrees(sim.world.torso_angvel_rad_s()[r]), c) & ~fell
         self.stable_steps = np.where(stable, self.stable_steps + 1, 0)
         success = self.stable_steps >= self.stable_steps_needed
-        travel_m = np.linalg.norm(sim.world.torso_pos_m()[r, :2] - pos0[:, :2], axis=1)
+        travel_m = np.linalg.norm(pos[:, :2] - pos0[:, :2], axis=1)
         rew = stop_reward(self.prev_dist, dist, fell, success, self.max_steps - self.steps, c, travel_m)
         self.prev_dist = dist
         term = fell | success
