@@ -76,12 +76,17 @@ def format_commands(effectors: tuple[str, ...], speed_rad_s: np.ndarray, beam: t
 
 @dataclass
 class Odometer:
-    """Travelled distance from the world model's position estimate, sampled every 0.5 s."""
+    """Travelled distance (m) from the world model's position estimate, sampled every 0.5 s.
 
-    distance_m: float = 0.0
+    A teleport (trainer move, beam, referee clearing) is not travel: the path up to the cycle
+    before it is kept and the path restarts at the new position. The open segment since the
+    last sample counts too, so a straight run reads its net displacement.
+    """
+
+    _closed_m: float = 0.0
     start_time_s: float | None = None
     last_time_s: float = 0.0
-    _last_xy: np.ndarray | None = None
+    _last_xy: np.ndarray | None = None  # the last sample (m)
     _last_sample_s: float = -1e9
     start_xy: tuple[float, float] | None = None
     end_xy: tuple[float, float] | None = None
@@ -93,14 +98,22 @@ class Odometer:
             self.start_time_s = time_s
             self.start_xy = (float(xy[0]), float(xy[1]))
         if teleported:
-            self._last_xy = None  # a trainer move / beam is not travel
+            self._closed_m = self.distance_m  # up to the previous cycle's position
+            self._last_xy = None
         if self._last_xy is None:
             self._last_xy, self._last_sample_s = xy.copy(), time_s
         elif time_s - self._last_sample_s >= DISTANCE_SAMPLE_S:
-            self.distance_m += float(np.hypot(*(xy - self._last_xy)))
+            self._closed_m += float(np.hypot(*(xy - self._last_xy)))
             self._last_xy, self._last_sample_s = xy.copy(), time_s
         self.last_time_s = time_s
         self.end_xy = (float(xy[0]), float(xy[1]))
+
+    @property
+    def distance_m(self) -> float:
+        """Path length so far, the open segment to the latest position included."""
+        if self._last_xy is None or self.end_xy is None:
+            return self._closed_m
+        return self._closed_m + float(math.hypot(self.end_xy[0] - self._last_xy[0], self.end_xy[1] - self._last_xy[1]))
 
     @property
     def elapsed_s(self) -> float:

@@ -122,3 +122,4 @@ def test_sprint_stop_with_the_shipped_models_stops_at_the_target_standing():
     s = json.loads(proc.stdout.strip().splitlines()[-1])
     assert s["falls"] == 0 and s["behaviors_run"][-2:] == ["stop", "stand"], s["behaviors_run"]
     assert abs(s["end_xy_m"][0] - -4.0) < 1.0 and abs(s["end_xy_m"][1]) < 0.6, s["end_xy_m"]
+    assert s["distance_m"] >= s["displacement_m"] - 0.05, s  # a path is never shorter than its chord
