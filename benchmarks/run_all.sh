@@ -116,12 +116,33 @@ $PY -m training.plots runs/stop_type4_from0_v2 docs/img/stop_type4_from0_v2_curv
 for T in 1.7M 2.4M; do  # the travel penalty
   M=runs/stop_type0_travel/stop_$T.onnx; B=benchmarks/eval_stop_type0_travel_$T
   for s in 7 0; do
-    $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model $M --extents 4.0 --episodes-per-extent 100 \
+    $BIN/agent-eval stop --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model $M --extents 4.0 --episodes-per-extent 100 \
         --seed $s --workers 2 --no-progress --out ${B}_top_seed$s.json > /dev/null
   done
-  $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model $M --extents 0.42:1.80:0.06 \
+  $BIN/agent-eval stop --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model $M --extents 0.42:1.80:0.06 \
       --episodes-per-extent 10 --seed 0 --workers 2 --no-progress --out ${B}_sweep.json > /dev/null
 done
 $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_109.5M.onnx --episodes 200 --workers 2 \
     --out benchmarks/eval_sprint_type0_more_109.5M_200.json --no-progress > /dev/null
+# session 17
+$BIN/agent --behavior sprint --seconds 20 > benchmarks/demo_sprint.txt 2>&1
+$BIN/agent --behavior sprint --target -4 0 --seconds 20 > benchmarks/demo_sprint_stop.txt 2>&1
+S103=runs/sprint_type0_more/sprint_103.1M.onnx; S111=runs/sprint_type0_more/sprint_111.9M.onnx
+$BIN/agent-eval sprint --model $S103 --episodes 1000 --seed 1 $EV --out benchmarks/eval_sprint_type0_more_103.1M_1000_seed1.json > /dev/null
+$BIN/agent-eval sprint --model $S111 --episodes 200 $EV --out benchmarks/eval_sprint_type0_more_111.9M_200.json > /dev/null
+$BIN/agent-eval sprint --model $S111 --episodes 1000 $EV --out benchmarks/eval_sprint_type0_more_111.9M_1000.json > /dev/null
+$BIN/agent-eval sprint --model $S111 --episodes 1000 --seed 1 $EV --out benchmarks/eval_sprint_type0_more_111.9M_1000_seed1.json > /dev/null
+$PY benchmarks/bench_randomization.py --model $S111 --episodes 50 --out benchmarks/randomization_type0_more_111.9M.json > /dev/null
+$PY benchmarks/check_pair.py --sprint-model $S111 --stop-model models/stop_type0.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_111.9M_shipped_stop.json
+for x in "3.4M 103.1M" "4.4M 103.1M" "5.7M 111.9M" "6.9M 103.1M"; do  # travel-penalty stop screens
+  set -- $x
+  $PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_$2.onnx --stop-model runs/stop_type0_travel/stop_$1.onnx \
+      --sprint-episodes 0 --out benchmarks/check_pair_type0_travel_$1_vs_$2.json || true
+done
+$PY benchmarks/check_pair.py --sprint-model $S103 --stop-model runs/stop_type0_travel/stop_8.2M.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_s17.json                                       # shipped in session 17
+$PY -m training.plots runs/stop_type0_travel docs/img/stop_type0_travel_curve.png
+$PY benchmarks/check_pair.py --sprint-model $S111 --stop-model runs/stop_type0_travel50/stop_1.9M.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_travel50_1.9M_vs_111.9M.json || true
 echo done
