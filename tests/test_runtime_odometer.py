@@ -6,9 +6,9 @@ import pytest
 from agent.runtime import Odometer
 
 
-def _walk(odo: Odometer, xs_m: np.ndarray, t0_s: float = 0.0, teleport_at: int | None = None) -> None:
-    for i, x in enumerate(xs_m):
-        odo.update(t0_s + 0.02 * i, np.array([x, 0.0]), teleport_at == i)
+def _walk(odo: Odometer, xs_m: np.ndarray, teleport_at: int | None = None) -> None:
+    for i, x in enumerate(xs_m):  # one position per 0.02 s cycle
+        odo.update(0.02 * i, np.array([x, 0.0]), teleport_at == i)
 
 
 def test_a_straight_run_reads_its_displacement_including_the_last_partial_sample():
