@@ -113,13 +113,14 @@ $BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --epi
     --out benchmarks/eval_sprint_type4_from0_v2_8.4M.json --no-progress > /dev/null
 $PY -m training.plots runs/sprint_type4_from0_v2 docs/img/sprint_type4_from0_v2_curve.png
 $PY -m training.plots runs/stop_type4_from0_v2 docs/img/stop_type4_from0_v2_curve.png
+S103=runs/sprint_type0_more/sprint_103.1M.onnx; S111=runs/sprint_type0_more/sprint_111.9M.onnx
 for T in 1.7M 2.4M; do  # the travel penalty
   M=runs/stop_type0_travel/stop_$T.onnx; B=benchmarks/eval_stop_type0_travel_$T
   for s in 7 0; do
-    $BIN/agent-eval stop --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model $M --extents 4.0 --episodes-per-extent 100 \
+    $BIN/agent-eval stop --sprint-model $S103 --stop-model $M --extents 4.0 --episodes-per-extent 100 \
         --seed $s --workers 2 --no-progress --out ${B}_top_seed$s.json > /dev/null
   done
-  $BIN/agent-eval stop --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model $M --extents 0.42:1.80:0.06 \
+  $BIN/agent-eval stop --sprint-model $S103 --stop-model $M --extents 0.42:1.80:0.06 \
       --episodes-per-extent 10 --seed 0 --workers 2 --no-progress --out ${B}_sweep.json > /dev/null
 done
 $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_109.5M.onnx --episodes 200 --workers 2 \
@@ -127,7 +128,6 @@ $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_109.5M.onnx --episo
 # session 17
 $BIN/agent --behavior sprint --seconds 20 > benchmarks/demo_sprint.txt 2>&1
 $BIN/agent --behavior sprint --target -4 0 --seconds 20 > benchmarks/demo_sprint_stop.txt 2>&1
-S103=runs/sprint_type0_more/sprint_103.1M.onnx; S111=runs/sprint_type0_more/sprint_111.9M.onnx
 $BIN/agent-eval sprint --model $S103 --episodes 1000 --seed 1 $EV --out benchmarks/eval_sprint_type0_more_103.1M_1000_seed1.json > /dev/null
 $BIN/agent-eval sprint --model $S111 --episodes 200 $EV --out benchmarks/eval_sprint_type0_more_111.9M_200.json > /dev/null
 $BIN/agent-eval sprint --model $S111 --episodes 1000 $EV --out benchmarks/eval_sprint_type0_more_111.9M_1000.json > /dev/null
