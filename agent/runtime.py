@@ -103,7 +103,7 @@ class Odometer:
         if self._last_xy is None:
             self._last_xy, self._last_sample_s = xy.copy(), time_s
         elif time_s - self._last_sample_s >= DISTANCE_SAMPLE_S:
-            self._closed_m += float(np.hypot(*(xy - self._last_xy)))
+            self._closed_m += math.hypot(*(xy - self._last_xy))
             self._last_xy, self._last_sample_s = xy.copy(), time_s
         self.last_time_s = time_s
         self.end_xy = (float(xy[0]), float(xy[1]))
@@ -113,7 +113,7 @@ class Odometer:
         """Path length so far, the open segment to the latest position included."""
         if self._last_xy is None or self.end_xy is None:
             return self._closed_m
-        return self._closed_m + float(math.hypot(self.end_xy[0] - self._last_xy[0], self.end_xy[1] - self._last_xy[1]))
+        return self._closed_m + math.hypot(self.end_xy[0] - self._last_xy[0], self.end_xy[1] - self._last_xy[1])
 
     @property
     def elapsed_s(self) -> float:
