@@ -145,4 +145,19 @@ $PY benchmarks/check_pair.py --sprint-model $S103 --stop-model runs/stop_type0_t
 $PY -m training.plots runs/stop_type0_travel docs/img/stop_type0_travel_curve.png
 $PY benchmarks/check_pair.py --sprint-model $S111 --stop-model runs/stop_type0_travel50/stop_1.9M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_travel50_1.9M_vs_111.9M.json || true
+# session 18
+$PY benchmarks/compare_stops.py --sprint-model models/sprint_type0.onnx --stop-models models/stop_type0.onnx \
+    runs/stop_type0_travel/stop_12.56M.onnx runs/stop_type0_travel/stop_14.4M.onnx --episodes 1000 \
+    --out benchmarks/compare_stops_type0_s18.json
+$PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-models models/stop_type4.onnx \
+    runs/stop_type4_travel/stop_1.3M.onnx --episodes 500 --out benchmarks/compare_stops_type4_s18.json
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-model runs/stop_type0_travel/stop_12.56M.onnx \
+    --sprint-episodes 0 --out benchmarks/check_pair_type0_travel_12.6M_vs_103.1M.json || true
+for s in 0 7 1 2; do  # the lean-gated hand-over with the shipped pair
+  $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
+      --episodes-per-extent 100 --seed $s --gate-lean-deg 26 --gate-max-steps 4 --workers 2 --no-progress \
+      --out benchmarks/eval_stop_type0_shipped_gate26_top_seed$s.json > /dev/null
+done
+$PY -m training.plots runs/stop_type0_travel docs/img/stop_type0_travel_curve.png
+$PY -m training.plots runs/stop_type0_safe docs/img/stop_type0_safe_curve.png
 echo done
