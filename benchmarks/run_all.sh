@@ -160,4 +160,6 @@ for s in 0 7 1 2; do  # the lean-gated hand-over with the shipped pair
 done
 $PY -m training.plots runs/stop_type0_travel docs/img/stop_type0_travel_curve.png
 $PY -m training.plots runs/stop_type0_safe docs/img/stop_type0_safe_curve.png
+$PY benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
+    --out benchmarks/stop_fall_states_type0.json
 echo done
