@@ -150,7 +150,11 @@ $PY benchmarks/compare_stops.py --sprint-model models/sprint_type0.onnx --stop-m
     runs/stop_type0_travel/stop_12.56M.onnx runs/stop_type0_travel/stop_14.4M.onnx --episodes 1000 \
     --out benchmarks/compare_stops_type0_s18.json
 $PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-models models/stop_type4.onnx \
-    runs/stop_type4_travel/stop_1.3M.onnx --episodes 500 --out benchmarks/compare_stops_type4_s18.json
+    runs/stop_type4_travel/stop_1.3M.onnx runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 \
+    --out benchmarks/compare_stops_type4_s18.json
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
+    --sprint-episodes 0 --out benchmarks/check_pair_type4_travel_3.1M.json || true
+$PY -m training.plots runs/stop_type4_travel docs/img/stop_type4_travel_curve.png
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-model runs/stop_type0_travel/stop_12.56M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type0_travel_12.6M_vs_103.1M.json || true
 for s in 0 7 1 2; do  # the lean-gated hand-over with the shipped pair
