@@ -2,10 +2,10 @@
 against the stops that stood, from top speed.
 
     .venv/bin/python benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx \
-        --stop-model models/stop_type0.onnx [--batches 20] [--extent 4.0] [--out F.json]
+        --stop-model models/stop_type0.onnx [--episodes 1000] [--extent 4.0] [--seed 0] [--out F.json]
 
-Runs the batches ``agent-eval stop --extents 4.0 --episodes-per-extent 50*batches`` runs (seeds
-``1000 * j``), in one process, and prints, for torso tilt, world-model forward lean, speed and
+Runs the same batches as ``agent-eval stop --extents 4.0 --episodes-per-extent N --seed S``
+(and ``compare_stops.py``) and prints, for torso tilt, world-model forward lean, speed and
 forward specific force at the hand-over, the stood episodes' mean, SD and 1st-99th percentiles
 beside each fall's value.
 """
@@ -19,27 +19,27 @@ from typing import Any
 
 import numpy as np
 
-from evaluation import summary as S
-from evaluation.embedded import run_stop_batch
 from evaluation.evaluate import DEFAULT_BATCH, json_safe
-from evaluation.policy import load_batch_policy
+from evaluation.parallel import run_parallel, split_batches
+from evaluation.tasks import StopTask, run_task
 
 KEYS = ("handover_tilt_deg", "handover_lean_deg", "handover_speed_mps", "handover_acc_y_mps2")
 
 
-def fall_states(sprint_model: str, stop_model: str, batches: int = 20, extent_s: float = 4.0) -> dict[str, Any]:
+def fall_states(sprint_model: str, stop_model: str, episodes: int = 1000, extent_s: float = 4.0, seed: int = 0,
+                workers: int = 2) -> dict[str, Any]:
     """Hand-over state of the stop falls and of the stood stops (sprint falls counted apart)."""
-    sprint, stop = load_batch_policy(sprint_model, "sprint"), load_batch_policy(stop_model, "stop")
-    eps = []
-    for j in range(batches):
-        for e in run_stop_batch(sprint, stop, DEFAULT_BATCH, 1000 * j, extent_s):
-            eps.append({**S.stop_episode_metrics(e), "batch": j})
+    # the batches and seeds of evaluate_stop's one extent, so the episodes are agent-eval's
+    tasks = [StopTask(sprint_model, stop_model, extent_s, n, seed + 1000 * j)
+             for j, n in enumerate(split_batches(episodes, DEFAULT_BATCH))]
+    outs = sorted(run_parallel(run_task, tasks, workers, progress=False), key=lambda o: o["task"].seed)
+    eps = [{**m, "seed": out["task"].seed} for out in outs for m in out["episodes"]]
     handed = [m for m in eps if not m["fell_before_handover"]]
     fell = [m for m in handed if m["fell"]]
     stood = [m for m in handed if not m["fell"]]
     out: dict[str, Any] = {"sprint_model": sprint_model, "stop_model": stop_model, "extent_s": extent_s,
                            "episodes": len(eps), "sprint_falls": len(eps) - len(handed), "stop_falls": len(fell),
-                           "stood": {}, "falls": [{k: m[k] for k in (*KEYS, "fall_after_handover_s", "fall_side", "batch")}
+                           "stood": {}, "falls": [{k: m[k] for k in (*KEYS, "fall_after_handover_s", "fall_side", "seed")}
                                                   for m in fell]}
     for k in KEYS:
         v = np.array([m[k] for m in stood], float)
@@ -52,14 +52,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sprint-model", required=True)
     ap.add_argument("--stop-model", required=True)
-    ap.add_argument("--batches", type=int, default=20, help=f"batches of {DEFAULT_BATCH} robots")
+    ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--extent", type=float, default=4.0, help="seconds of sprint before the hand-over")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     for m in (args.sprint_model, args.stop_model):
         if not Path(m).is_file():
             ap.error(f"no model file {m}")
-    r = fall_states(args.sprint_model, args.stop_model, args.batches, args.extent)
+    r = fall_states(args.sprint_model, args.stop_model, args.episodes, args.extent, args.seed, args.workers)
     print(f"{r['episodes']} episodes: {r['sprint_falls']} sprint falls, {r['stop_falls']} stop falls")
     for k in KEYS:
         s = r["stood"][k]
