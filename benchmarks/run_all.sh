@@ -142,7 +142,6 @@ for x in "3.4M 103.1M" "4.4M 103.1M" "5.7M 111.9M" "6.9M 103.1M"; do  # travel-p
 done
 $PY benchmarks/check_pair.py --sprint-model $S103 --stop-model runs/stop_type0_travel/stop_8.2M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_s17.json                                       # shipped in session 17
-$PY -m training.plots runs/stop_type0_travel docs/img/stop_type0_travel_curve.png
 $PY benchmarks/check_pair.py --sprint-model $S111 --stop-model runs/stop_type0_travel50/stop_1.9M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_travel50_1.9M_vs_111.9M.json || true
 # session 18
