@@ -148,7 +148,7 @@ $PY benchmarks/check_pair.py --sprint-model $S111 --stop-model runs/stop_type0_t
 $PY benchmarks/compare_stops.py --sprint-model models/sprint_type0.onnx --stop-models models/stop_type0.onnx \
     runs/stop_type0_travel/stop_12.56M.onnx runs/stop_type0_travel/stop_14.4M.onnx --episodes 1000 \
     --out benchmarks/compare_stops_type0_s18.json
-$PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-models models/stop_type4.onnx \
+$PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
     runs/stop_type4_travel/stop_1.3M.onnx runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 \
     --out benchmarks/compare_stops_type4_s18.json
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
@@ -166,3 +166,12 @@ $PY -m training.plots runs/stop_type0_safe docs/img/stop_type0_safe_curve.png
 $PY benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --out benchmarks/stop_fall_states_type0.json
 echo done
+# session 19: type 4 ships runs/stop_type4_travel/stop_3.1M.onnx (the stop before: runs/stop_type4_from0_v2/stop_2.1M.onnx)
+for pair in 2.1M:runs/stop_type4_from0_v2/stop_2.1M.onnx travel_3.1M:runs/stop_type4_travel/stop_3.1M.onnx; do
+  $BIN/agent-eval stop --sprint-model models/sprint_type4.onnx --stop-model ${pair#*:} --extents 0.42:1.80:0.06 \
+      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type4_${pair%%:*}_s19_sweep720.json > /dev/null
+done
+$PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
+    runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type4_s19_seed1.json
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model models/stop_type4.onnx \
+    --sprint-episodes 0 --out benchmarks/check_pair_type4_s19.json
