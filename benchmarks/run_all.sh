@@ -175,3 +175,20 @@ $PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-m
     runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type4_s19_seed1.json
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model models/stop_type4.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type4_s19.json
+# session 19: type 3 ships runs/stop_type3_travel/stop_1.7M.onnx (the stop before: runs/stop_type3_from0_v2/stop_1.3M.onnx)
+for out in "0 compare_stops_type3_s19" "1 compare_stops_type3_s19_seed1"; do
+  set -- $out
+  $PY benchmarks/compare_stops.py --sprint-model models/sprint_type3.onnx --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
+      runs/stop_type3_travel/stop_1.7M.onnx --episodes 500 --seed $1 --out benchmarks/$2.json
+done
+for pair in 1.3M:runs/stop_type3_from0_v2/stop_1.3M.onnx travel_1.7M:runs/stop_type3_travel/stop_1.7M.onnx; do
+  $BIN/agent-eval stop --sprint-model models/sprint_type3.onnx --stop-model ${pair#*:} --extents 0.42:1.80:0.06 \
+      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type3_${pair%%:*}_s19_sweep720.json > /dev/null
+done
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type3.onnx --stop-model runs/stop_type3_travel/stop_1.7M.onnx \
+    --sprint-episodes 0 --out benchmarks/check_pair_type3_travel_1.7M.json
+$PY -m training.plots runs/stop_type3_travel docs/img/stop_type3_travel_curve.png
+for s in 0 1; do  # type 0's sprint at 128.90M steps (not shipped)
+  $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_128.9M.onnx --episodes 1000 --seed $s $EV \
+      --out benchmarks/eval_sprint_type0_more_128.9M_1000_seed$s.json > /dev/null
+done
