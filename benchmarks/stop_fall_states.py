@@ -4,8 +4,8 @@ against the stops that stood, from top speed.
     .venv/bin/python benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx \
         --stop-model models/stop_type0.onnx [--episodes 1000] [--extent 4.0] [--seed 0] [--out F.json]
 
-Runs the same batches as ``agent-eval stop --extents 4.0 --episodes-per-extent N --seed S``
-(and ``compare_stops.py``) and prints, for torso tilt, world-model forward lean, speed and
+Runs ``evaluate_stop``, i.e. ``agent-eval stop --extents 4.0 --episodes-per-extent N --seed S --no-gate``
+(and ``compare_stops.py``), and prints, for torso tilt, world-model forward lean, speed and
 forward specific force at the hand-over, the stood episodes' mean, SD and 1st-99th percentiles
 beside each fall's value.
 """
@@ -19,9 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.evaluate import DEFAULT_BATCH, json_safe
-from evaluation.parallel import run_parallel, split_batches
-from evaluation.tasks import StopTask, run_task
+from evaluation.evaluate import evaluate_stop, json_safe
 
 KEYS = ("handover_tilt_deg", "handover_lean_deg", "handover_speed_mps", "handover_acc_y_mps2")
 
@@ -29,18 +27,16 @@ KEYS = ("handover_tilt_deg", "handover_lean_deg", "handover_speed_mps", "handove
 def fall_states(sprint_model: str, stop_model: str, episodes: int = 1000, extent_s: float = 4.0, seed: int = 0,
                 workers: int = 2) -> dict[str, Any]:
     """Hand-over state of the stop falls and of the stood stops (sprint falls counted apart)."""
-    # the batches and seeds of evaluate_stop's one extent, so the episodes are agent-eval's
-    tasks = [StopTask(sprint_model, stop_model, extent_s, n, seed + 1000 * j)
-             for j, n in enumerate(split_batches(episodes, DEFAULT_BATCH))]
-    outs = sorted(run_parallel(run_task, tasks, workers, progress=False), key=lambda o: o["task"].seed)
-    eps = [{**m, "seed": out["task"].seed} for out in outs for m in out["episodes"]]
+    res = evaluate_stop(sprint_model, stop_model, [extent_s], episodes, workers, seed=seed, progress=False,
+                        model_gate=False, keep_episodes=True)
+    eps = res["extents"][0]["episode_metrics"]
     handed = [m for m in eps if not m["fell_before_handover"]]
     fell = [m for m in handed if m["fell"]]
     stood = [m for m in handed if not m["fell"]]
     out: dict[str, Any] = {"sprint_model": sprint_model, "stop_model": stop_model, "extent_s": extent_s,
                            "episodes": len(eps), "sprint_falls": len(eps) - len(handed), "stop_falls": len(fell),
-                           "stood": {}, "falls": [{k: m[k] for k in (*KEYS, "fall_after_handover_s", "fall_side", "seed")}
-                                                  for m in fell]}
+                           "stood": {}, "falls": [{k: m[k] for k in (*KEYS, "fall_after_handover_s", "fall_side")}
+                                                  | {"seed": m["batch_seed"]} for m in fell]}
     for k in KEYS:
         v = np.array([m[k] for m in stood], float)
         out["stood"][k] = {"mean": float(np.nanmean(v)), "sd": float(np.nanstd(v)),

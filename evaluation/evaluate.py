@@ -68,9 +68,11 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
 def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], episodes_per_extent: int = 100,
                   workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0, progress: bool = True,
                   niceness: int = 0, randomize: dict[str, Any] | None = None, gate_lean_deg: float | None = None,
-                  gate_max_steps: int | None = None, gate_acc_y_mps2: float | None = None, model_gate: bool = True) -> dict[str, Any]:
+                  gate_max_steps: int | None = None, gate_acc_y_mps2: float | None = None, model_gate: bool = True,
+                  keep_episodes: bool = False) -> dict[str, Any]:
     """The Fig. 5 sweep: ``episodes_per_extent`` stop episodes after each running extent
-    (``randomize`` as in ``evaluate_sprint``).
+    (``randomize`` as in ``evaluate_sprint``). ``keep_episodes``: each row also keeps its
+    episodes' metrics under ``episode_metrics``, each with its batch's ``batch_seed``.
 
     ``gate_lean_deg``: the hand-over is asked for at the extent and happens at the first
     policy step whose world-model forward lean is at most this (deg), at the latest
@@ -102,7 +104,9 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
     t0 = time.time()
     got: dict[tuple[int, int, int], list[dict[str, Any]]] = {}
     for out in run_parallel(run_task, tasks, workers, progress, niceness):
-        got[where[(out["task"].extent_s, out["task"].seed)]] = out["episodes"]
+        task = out["task"]
+        got[where[(task.extent_s, task.seed)]] = ([{**m, "batch_seed": task.seed} for m in out["episodes"]]
+                                                  if keep_episodes else out["episodes"])
     rows = []
     for i, e in enumerate(extents_s):
         eps: list[dict[str, Any]] = []
@@ -110,6 +114,8 @@ def evaluate_stop(sprint_model: str, stop_model: str, extents_s: list[float], ep
             by_phase = [got[(i, j, k)] for k in range(phases)]
             eps.extend(by_phase[0] if gate is None else S.gated_episodes(by_phase, gate, STEP_S))
         rows.append(S.stop_extent_summary(e, eps))
+        if keep_episodes:
+            rows[-1]["episode_metrics"] = eps
     result = S.stop_summary(rows)
     result.update({"sprint_model": str(sprint_model), "stop_model": str(stop_model), "robot_type": meta.robot_type,
                    "simulator": "embedded", "mujoco": engine_version(), "wall_time_s": round(time.time() - t0, 1), "seed": seed,

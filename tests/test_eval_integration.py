@@ -206,3 +206,18 @@ def test_stop_evaluation_uses_the_gate_stored_with_the_stop_model(tmp_path):
     assert stored["gate"] == explicit["gate"] == {"lean_deg": -90.0, "max_steps": 1, "acc_y_mps2": None} and "gate" not in off
     assert stored["extents"][0]["stop_distance_m"] == pytest.approx(explicit["extents"][0]["stop_distance_m"])
     assert stored["extents"][0]["gate_delay_s"] == pytest.approx(0.06)
+
+
+def test_stop_keeps_each_episodes_metrics_on_request():
+    """``keep_episodes``: the row's episodes themselves (what ``benchmarks/stop_fall_states.py``
+    reads), counted as the row counts them, each with its batch's seed; off, the row is as before."""
+    from evaluation.evaluate import evaluate_stop, json_safe
+
+    args = dict(sprint_model="models/sprint_type0.onnx", stop_model="models/stop_type0.onnx", extents_s=[0.42],
+                episodes_per_extent=3, workers=1, seed=5, progress=False, model_gate=False)
+    kept = evaluate_stop(keep_episodes=True, **args)["extents"][0]
+    plain = evaluate_stop(**args)["extents"][0]
+    eps = kept.pop("episode_metrics")
+    assert "episode_metrics" not in plain and json_safe(kept) == json_safe(plain)  # NaN-safe
+    assert len(eps) == plain["episodes"] == 3 and [m["batch_seed"] for m in eps] == [5, 5, 5]
+    assert sum(m["fell"] for m in eps) == plain["falls"]
