@@ -165,26 +165,25 @@ $PY -m training.plots runs/stop_type0_travel docs/img/stop_type0_travel_curve.pn
 $PY -m training.plots runs/stop_type0_safe docs/img/stop_type0_safe_curve.png
 $PY benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --out benchmarks/stop_fall_states_type0.json
-echo done
-# session 19: type 4 ships runs/stop_type4_travel/stop_3.1M.onnx (the stop before: runs/stop_type4_from0_v2/stop_2.1M.onnx)
-for pair in 2.1M:runs/stop_type4_from0_v2/stop_2.1M.onnx travel_3.1M:runs/stop_type4_travel/stop_3.1M.onnx; do
-  $BIN/agent-eval stop --sprint-model models/sprint_type4.onnx --stop-model ${pair#*:} --extents 0.42:1.80:0.06 \
-      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type4_${pair%%:*}_s19_sweep720.json > /dev/null
-done
+# session 19: 720-stop sweeps (30 per extent, seed 3) of the type-3 and type-4 stops, before and after the travel price
+sweep720() {  # sweep720 TYPE NAME STOP_MODEL
+  $BIN/agent-eval stop --sprint-model models/sprint_type$1.onnx --stop-model $3 --extents 0.42:1.80:0.06 \
+      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type${1}_${2}_s19_sweep720.json > /dev/null
+}
+# type 4 ships runs/stop_type4_travel/stop_3.1M.onnx (the stop before: runs/stop_type4_from0_v2/stop_2.1M.onnx)
+sweep720 4 2.1M runs/stop_type4_from0_v2/stop_2.1M.onnx
+sweep720 4 travel_3.1M runs/stop_type4_travel/stop_3.1M.onnx
 $PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
     runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type4_s19_seed1.json
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model models/stop_type4.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type4_s19.json
-# session 19: type 3 ships runs/stop_type3_travel/stop_1.7M.onnx (the stop before: runs/stop_type3_from0_v2/stop_1.3M.onnx)
-for out in "0 compare_stops_type3_s19" "1 compare_stops_type3_s19_seed1"; do
-  set -- $out
-  $PY benchmarks/compare_stops.py --sprint-model models/sprint_type3.onnx --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
-      runs/stop_type3_travel/stop_1.7M.onnx --episodes 500 --seed $1 --out benchmarks/$2.json
-done
-for pair in 1.3M:runs/stop_type3_from0_v2/stop_1.3M.onnx travel_1.7M:runs/stop_type3_travel/stop_1.7M.onnx; do
-  $BIN/agent-eval stop --sprint-model models/sprint_type3.onnx --stop-model ${pair#*:} --extents 0.42:1.80:0.06 \
-      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type3_${pair%%:*}_s19_sweep720.json > /dev/null
-done
+# type 3 ships runs/stop_type3_travel/stop_1.7M.onnx (the stop before: runs/stop_type3_from0_v2/stop_1.3M.onnx)
+sweep720 3 1.3M runs/stop_type3_from0_v2/stop_1.3M.onnx
+sweep720 3 travel_1.7M runs/stop_type3_travel/stop_1.7M.onnx
+$PY benchmarks/compare_stops.py --sprint-model models/sprint_type3.onnx --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
+    runs/stop_type3_travel/stop_1.7M.onnx --episodes 500 --seed 0 --out benchmarks/compare_stops_type3_s19.json
+$PY benchmarks/compare_stops.py --sprint-model models/sprint_type3.onnx --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
+    runs/stop_type3_travel/stop_1.7M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type3_s19_seed1.json
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type3.onnx --stop-model runs/stop_type3_travel/stop_1.7M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type3_travel_1.7M.json
 $PY -m training.plots runs/stop_type3_travel docs/img/stop_type3_travel_curve.png
@@ -192,3 +191,4 @@ for s in 0 1; do  # type 0's sprint at 128.90M steps (not shipped)
   $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_128.9M.onnx --episodes 1000 --seed $s $EV \
       --out benchmarks/eval_sprint_type0_more_128.9M_1000_seed$s.json > /dev/null
 done
+echo done
