@@ -104,6 +104,7 @@ def _stats(values: Sequence[float]) -> dict[str, float]:
 def sprint_summary(paper: list[dict[str, Any]], magma: list[dict[str, Any]], lines_m: np.ndarray) -> dict[str, Any]:
     """The sprint result. Fig. 3, 28 m speed and heading use the episodes that reached the finish."""
     ok = [e for e in paper if e["finished"]]
+    fell = sorted((e for e in paper if e["fell"]), key=lambda e: e["distance_x_m"])
     lines = np.array([e["line_speeds_mps"] for e in ok]) if ok else np.full((0, lines_m.size), np.nan)
     with np.errstate(all="ignore"):
         fig3 = {
@@ -139,6 +140,9 @@ def sprint_summary(paper: list[dict[str, Any]], magma: list[dict[str, Any]], lin
         "flight_fraction_sd": ff["sd"],
         "mean_distance_x_m": float(np.mean([e["distance_x_m"] for e in paper])) if paper else float("nan"),
         "mean_duration_s": float(np.mean([e["duration_s"] for e in paper])) if paper else float("nan"),
+        # where the 28 m runs fell: distance from the start (m) and time (s), sorted by distance
+        "fall_distance_x_m": [round(e["distance_x_m"], 2) for e in fell],
+        "fall_time_s": [round(e["duration_s"], 2) for e in fell],
         "fig3": fig3,
     }
 

@@ -187,3 +187,23 @@ def test_gated_episodes_take_each_robots_first_open_phase():
         for r, e in enumerate(phase):
             e["handover_acc_y_mps2"] = 4.0 if (k, r) == (0, 1) else -5.0
     assert [e["phase"] for e in s.gated_episodes(by_phase, HandoverGate(26.0, 0.0), 0.06)] == [1, 2, 2]
+
+
+def test_sprint_summary_lists_where_the_runs_fell():
+    from types import SimpleNamespace
+
+    from evaluation import summary as s
+
+    def episode(v_mps: float, duration_s: float, fell: bool) -> SimpleNamespace:
+        t, x = _run(v_mps, -14.0, duration_s)
+        xyz = np.stack([x, np.zeros_like(x), np.full_like(x, 0.3)], axis=1)
+        return SimpleNamespace(t_s=t, xyz_m=xyz, up_z=np.ones_like(t), yaw_deg=np.zeros_like(t),
+                               feet_contact=np.ones((t.size, 2), bool), fell=fell,
+                               end_reason="fall" if fell else "finish")
+
+    lines = s.start_lines_m()
+    eps = [episode(2.0, 14.0, False), episode(2.0, 5.0, True), episode(1.0, 2.0, True)]
+    res = s.sprint_summary([s.paper_episode_metrics(e, lines) for e in eps], [], lines)
+    assert res["falls"] == 2 and res["finished"] == 1
+    # sorted by distance: the 2 m fall (after 2 s) before the 10 m one (after 5 s)
+    assert res["fall_distance_x_m"] == [2.0, 10.0] and res["fall_time_s"] == [2.0, 5.0]
