@@ -166,9 +166,9 @@ $PY -m training.plots runs/stop_type0_safe docs/img/stop_type0_safe_curve.png
 $PY benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --out benchmarks/stop_fall_states_type0.json
 # session 19: 720-stop sweeps (30 per extent, seed 3) of the type-3 and type-4 stops, before and after the travel price
-sweep720() {  # sweep720 TYPE NAME STOP_MODEL
+sweep720() {  # sweep720 TYPE NAME STOP_MODEL [SESSION, default s19]
   $BIN/agent-eval stop --sprint-model models/sprint_type$1.onnx --stop-model $3 --extents 0.42:1.80:0.06 \
-      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type${1}_${2}_s19_sweep720.json > /dev/null
+      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type${1}_${2}_${4:-s19}_sweep720.json > /dev/null
 }
 # type 4 ships runs/stop_type4_travel/stop_3.1M.onnx (the stop before: runs/stop_type4_from0_v2/stop_2.1M.onnx)
 sweep720 4 2.1M runs/stop_type4_from0_v2/stop_2.1M.onnx
@@ -191,14 +191,14 @@ for s in 0 1; do  # type 0's sprint at 128.90M steps (not shipped)
   $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_128.9M.onnx --episodes 1000 --seed $s $EV \
       --out benchmarks/eval_sprint_type0_more_128.9M_1000_seed$s.json > /dev/null
 done
-# session 21: type 0's fall-penalty-10 sprint at 153.36M (not shipped: the stop behind it falls)
-S153=runs/sprint_type0_fp10/sprint_153.4M.onnx
+# session 21: type 0's fall-penalty-10 sprint at 153.36M behind the stop shipped with the 103.10M sprint (it falls)
+S153=runs/sprint_type0_fp10/sprint_153.4M.onnx; S0OLD=runs/stop_type0_travel/stop_8.2M.onnx
 for s in 0 1; do
   $BIN/agent-eval sprint --model $S153 --episodes 1000 --seed $s $EV --out benchmarks/eval_sprint_type0_fp10_153.4M_1000_seed$s.json > /dev/null
 done
-$BIN/agent-eval stop --sprint-model $S153 --stop-model models/stop_type0.onnx --extents 4.0 --episodes-per-extent 500 --seed 0 $EV \
+$BIN/agent-eval stop --sprint-model $S153 --stop-model $S0OLD --extents 4.0 --episodes-per-extent 500 --seed 0 $EV \
     --out benchmarks/eval_stop_type0_behind_fp10_153.4M_top500.json > /dev/null
-$PY benchmarks/check_pair.py --sprint-model $S153 --stop-model models/stop_type0.onnx \
+$PY benchmarks/check_pair.py --sprint-model $S153 --stop-model $S0OLD \
     --sprint-episodes 0 --out benchmarks/check_pair_type0_fp10_153.4M.json || true  # fails: 5/100, 13/100
 $PY -m training.plots runs/sprint_type0_fp10 docs/img/sprint_type0_fp10_curve.png
 # session 21: type 1 ships runs/stop_type1_travel/stop_2.6M.onnx (the stop before: runs/stop_type1_from0_v2/stop_3.3M_for_5.4M_sprint.onnx)
@@ -207,21 +207,17 @@ for s in 0 1; do
   $PY benchmarks/compare_stops.py --sprint-model models/sprint_type1.onnx --stop-models $T1OLD $T1NEW \
       --episodes 500 --seed $s --out benchmarks/compare_stops_type1_s21_seed$s.json
 done
-for pair in "stop_type1:$T1OLD" "travel_2.6M:$T1NEW"; do
-  $BIN/agent-eval stop --sprint-model models/sprint_type1.onnx --stop-model ${pair#*:} --extents 0.42:1.80:0.06 \
-      --episodes-per-extent 30 --seed 3 $EV --out benchmarks/eval_stop_type1_${pair%%:*}_s21_sweep720.json > /dev/null
-done
+sweep720 1 stop_type1 $T1OLD s21
+sweep720 1 travel_2.6M $T1NEW s21
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type1.onnx --stop-model $T1NEW \
     --sprint-episodes 0 --out benchmarks/check_pair_type1_travel_2.6M.json
 $PY -m training.plots runs/stop_type1_travel docs/img/stop_type1_travel_curve.png
 # session 21: type 0 ships the 153.36M sprint with runs/stop_type0_for153/stop_2.9M.onnx
-$PY benchmarks/compare_stops.py --sprint-model $S153 --stop-models runs/stop_type0_travel/stop_8.2M.onnx \
+$PY benchmarks/compare_stops.py --sprint-model $S153 --stop-models $S0OLD \
     runs/stop_type0_for153/stop_2.9M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type0_for153_2.9M_seed1.json
 $PY benchmarks/check_pair.py --sprint-model $S153 --stop-model runs/stop_type0_for153/stop_2.9M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type0_fp10_153.4M_for153_2.9M.json
-for s in 0 7; do
-  $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
-      --episodes-per-extent 100 --seed $s $EV --out benchmarks/eval_stop_type0_top_seed$s.json > /dev/null
-done
+$BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
+    --episodes-per-extent 100 --seed 7 $EV --out benchmarks/eval_stop_type0_top_seed7.json > /dev/null  # seed 0: eval_stop_type0_top.json
 $PY -m training.plots runs/stop_type0_for153 docs/img/stop_type0_for153_curve.png
 echo done
