@@ -76,12 +76,14 @@ $PY benchmarks/stop_alternatives.py ensemble runs/stop_type0_v3/stop_{42.9M,44.5
     --out benchmarks/stop_ensemble_v3_5.json  # against stop_ensemble_v3_47.5M_alone.json
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_shipped.json          # the shipping rule, type 0
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type1.onnx --stop-model models/stop_type1.onnx \
+# the pairs types 1-3 shipped in sessions 14-15, named by their run exports (models/ has newer stops since)
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type1_from0/sprint_5.4M.onnx \
+    --stop-model runs/stop_type1_from0_v2/stop_3.3M_for_5.4M_sprint.onnx \
     --out benchmarks/check_pair_type1_s14.json || true                               # type 1 (misses seed 7)
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type2.onnx --stop-model models/stop_type2.onnx \
-    --out benchmarks/check_pair_type2_s15.json                                       # type 2
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type3.onnx --stop-model models/stop_type3.onnx \
-    --out benchmarks/check_pair_type3_s15.json                                       # type 3
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type2_from0_v2/sprint_3.4M.onnx \
+    --stop-model runs/stop_type2_from0_v3/stop_2.2M.onnx --out benchmarks/check_pair_type2_s15.json  # type 2
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type3_from0/sprint_18.5M.onnx \
+    --stop-model runs/stop_type3_from0_v2/stop_1.3M.onnx --out benchmarks/check_pair_type3_s15.json  # type 3
 $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_97.9M.onnx --episodes 1000 --workers 2 \
     --out benchmarks/eval_sprint_type0_more_97.9M.json --no-progress > /dev/null     # the unshipped continuation
 for zp in "models/sprint_type0.onnx zpredictor_on_sprint_type0" "runs/sprint_type0_more/sprint_97.9M.onnx zpredictor_on_sprint_type0_more_97.9M"; do
@@ -220,4 +222,24 @@ $PY benchmarks/check_pair.py --sprint-model $S153 --stop-model runs/stop_type0_f
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
     --episodes-per-extent 100 --seed 7 $EV --out benchmarks/eval_stop_type0_top_seed7.json > /dev/null  # seed 0: eval_stop_type0_top.json
 $PY -m training.plots runs/stop_type0_for153 docs/img/stop_type0_for153_curve.png
+# session 22: type 0's fp10 sprint resumed 153.36M -> 164.27M with --steps 300000000 (not shipped: no better)
+S164=runs/sprint_type0_fp10/sprint_164.3M.onnx
+[ -f $S164 ] || $BIN/agent-export runs/sprint_type0_fp10 $S164 --measure-bias 200
+$BIN/agent-eval sprint --model $S164 --episodes 1000 --seed 0 $EV --out benchmarks/eval_sprint_type0_fp10_164.3M_1000_seed0.json > /dev/null
+# session 22: type 1's sprint fine-tuned from type 0's 164.27M (not shipped: no stop yet; 8.0M regressed at the start, 10.9M after lr 3e-5)
+for m in 5.0M 8.0M 10.9M; do
+  $BIN/agent-eval sprint --model runs/sprint_type1_from164/sprint_$m.onnx --episodes 1000 --seed 0 $EV \
+      --out benchmarks/eval_sprint_type1_from164_${m}_1000_seed0.json > /dev/null
+done
+# session 22: type 2 ships runs/stop_type2_travel/stop_1.6M.onnx (the stop before: runs/stop_type2_from0_v3/stop_2.2M.onnx)
+T2OLD=runs/stop_type2_from0_v3/stop_2.2M.onnx; T2NEW=runs/stop_type2_travel/stop_1.6M.onnx
+for s in 0 1; do
+  $PY benchmarks/compare_stops.py --sprint-model models/sprint_type2.onnx --stop-models $T2OLD $T2NEW \
+      --episodes 500 --seed $s --out benchmarks/compare_stops_type2_s22_seed$s.json
+done
+sweep720 2 from0_v3_2.2M $T2OLD s22
+sweep720 2 travel_1.6M $T2NEW s22
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type2.onnx --stop-model $T2NEW \
+    --sprint-episodes 0 --out benchmarks/check_pair_type2_travel_1.6M.json
+$PY -m training.plots runs/stop_type2_travel docs/img/stop_type2_travel_curve.png
 echo done
