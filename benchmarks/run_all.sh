@@ -109,8 +109,8 @@ $PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M
     --stop-model runs/stop_type0_for103/stop_1.8M.onnx --sprint-episodes 0 --out benchmarks/check_pair_type0_s16.json  # shipped in session 16
 $PY -m training.plots runs/sprint_type0_more docs/img/sprint_type0_more_curve.png
 $PY -m training.plots runs/stop_type0_for103 docs/img/stop_type0_for103_curve.png
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model models/stop_type4.onnx \
-    --out benchmarks/check_pair_type4_s16.json                                       # type 4
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type4_from0_v2/sprint_8.4M.onnx \
+    --stop-model runs/stop_type4_from0_v2/stop_2.1M.onnx --out benchmarks/check_pair_type4_s16.json  # type 4
 $BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --episodes 200 --workers 2 \
     --out benchmarks/eval_sprint_type4_from0_v2_8.4M.json --no-progress > /dev/null
 $PY -m training.plots runs/sprint_type4_from0_v2 docs/img/sprint_type4_from0_v2_curve.png
@@ -156,7 +156,7 @@ $PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-m
 $PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type4_travel_3.1M.json || true
 $PY -m training.plots runs/stop_type4_travel docs/img/stop_type4_travel_curve.png
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-model runs/stop_type0_travel/stop_12.56M.onnx \
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model runs/stop_type0_travel/stop_12.56M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type0_travel_12.6M_vs_103.1M.json || true
 for s in 0 7 1 2; do  # the lean-gated hand-over with the shipped pair
   $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
@@ -168,25 +168,29 @@ $PY -m training.plots runs/stop_type0_safe docs/img/stop_type0_safe_curve.png
 $PY benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --out benchmarks/stop_fall_states_type0.json
 # session 19: 720-stop sweeps (30 per extent, seed 3) of the type-3 and type-4 stops, before and after the travel price
-sweep720() {  # sweep720 TYPE NAME STOP_MODEL [SESSION, default s19]
-  $BIN/agent-eval stop --sprint-model models/sprint_type$1.onnx --stop-model $3 --extents 0.42:1.80:0.06 \
-      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type${1}_${2}_${4:-s19}_sweep720.json > /dev/null
+# Each measurement names the run exports it ran (models/ moves on when a type ships a new model); the sprints
+# of types 1-4 below are byte-identical to their models/ files of sessions 15-22.
+T1S=runs/sprint_type1_from0/sprint_5.4M.onnx; T2S=runs/sprint_type2_from0_v2/sprint_3.4M.onnx
+T3S=runs/sprint_type3_from0/sprint_18.5M.onnx; T4S=runs/sprint_type4_from0_v2/sprint_8.4M.onnx
+sweep720() {  # sweep720 TYPE NAME STOP_MODEL SESSION SPRINT_MODEL
+  $BIN/agent-eval stop --sprint-model $5 --stop-model $3 --extents 0.42:1.80:0.06 \
+      --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type${1}_${2}_${4}_sweep720.json > /dev/null
 }
 # type 4 ships runs/stop_type4_travel/stop_3.1M.onnx (the stop before: runs/stop_type4_from0_v2/stop_2.1M.onnx)
-sweep720 4 2.1M runs/stop_type4_from0_v2/stop_2.1M.onnx
-sweep720 4 travel_3.1M runs/stop_type4_travel/stop_3.1M.onnx
-$PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
+sweep720 4 2.1M runs/stop_type4_from0_v2/stop_2.1M.onnx s19 $T4S
+sweep720 4 travel_3.1M runs/stop_type4_travel/stop_3.1M.onnx s19 $T4S
+$PY benchmarks/compare_stops.py --sprint-model $T4S --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
     runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type4_s19_seed1.json
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model models/stop_type4.onnx \
+$PY benchmarks/check_pair.py --sprint-model $T4S --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type4_s19.json
 # type 3 ships runs/stop_type3_travel/stop_1.7M.onnx (the stop before: runs/stop_type3_from0_v2/stop_1.3M.onnx)
-sweep720 3 1.3M runs/stop_type3_from0_v2/stop_1.3M.onnx
-sweep720 3 travel_1.7M runs/stop_type3_travel/stop_1.7M.onnx
-$PY benchmarks/compare_stops.py --sprint-model models/sprint_type3.onnx --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
+sweep720 3 1.3M runs/stop_type3_from0_v2/stop_1.3M.onnx s19 $T3S
+sweep720 3 travel_1.7M runs/stop_type3_travel/stop_1.7M.onnx s19 $T3S
+$PY benchmarks/compare_stops.py --sprint-model $T3S --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
     runs/stop_type3_travel/stop_1.7M.onnx --episodes 500 --seed 0 --out benchmarks/compare_stops_type3_s19.json
-$PY benchmarks/compare_stops.py --sprint-model models/sprint_type3.onnx --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
+$PY benchmarks/compare_stops.py --sprint-model $T3S --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
     runs/stop_type3_travel/stop_1.7M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type3_s19_seed1.json
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type3.onnx --stop-model runs/stop_type3_travel/stop_1.7M.onnx \
+$PY benchmarks/check_pair.py --sprint-model $T3S --stop-model runs/stop_type3_travel/stop_1.7M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type3_travel_1.7M.json
 $PY -m training.plots runs/stop_type3_travel docs/img/stop_type3_travel_curve.png
 for s in 0 1; do  # type 0's sprint at 128.90M steps (not shipped)
@@ -206,12 +210,12 @@ $PY -m training.plots runs/sprint_type0_fp10 docs/img/sprint_type0_fp10_curve.pn
 # session 21: type 1 ships runs/stop_type1_travel/stop_2.6M.onnx (the stop before: runs/stop_type1_from0_v2/stop_3.3M_for_5.4M_sprint.onnx)
 T1OLD=runs/stop_type1_from0_v2/stop_3.3M_for_5.4M_sprint.onnx; T1NEW=runs/stop_type1_travel/stop_2.6M.onnx
 for s in 0 1; do
-  $PY benchmarks/compare_stops.py --sprint-model models/sprint_type1.onnx --stop-models $T1OLD $T1NEW \
+  $PY benchmarks/compare_stops.py --sprint-model $T1S --stop-models $T1OLD $T1NEW \
       --episodes 500 --seed $s --out benchmarks/compare_stops_type1_s21_seed$s.json
 done
-sweep720 1 stop_type1 $T1OLD s21
-sweep720 1 travel_2.6M $T1NEW s21
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type1.onnx --stop-model $T1NEW \
+sweep720 1 stop_type1 $T1OLD s21 $T1S
+sweep720 1 travel_2.6M $T1NEW s21 $T1S
+$PY benchmarks/check_pair.py --sprint-model $T1S --stop-model $T1NEW \
     --sprint-episodes 0 --out benchmarks/check_pair_type1_travel_2.6M.json
 $PY -m training.plots runs/stop_type1_travel docs/img/stop_type1_travel_curve.png
 # session 21: type 0 ships the 153.36M sprint with runs/stop_type0_for153/stop_2.9M.onnx
@@ -224,7 +228,6 @@ $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models
 $PY -m training.plots runs/stop_type0_for153 docs/img/stop_type0_for153_curve.png
 # session 22: type 0's fp10 sprint resumed 153.36M -> 164.27M with --steps 300000000 (not shipped: no better)
 S164=runs/sprint_type0_fp10/sprint_164.3M.onnx
-[ -f $S164 ] || $BIN/agent-export runs/sprint_type0_fp10 $S164 --measure-bias 200
 $BIN/agent-eval sprint --model $S164 --episodes 1000 --seed 0 $EV --out benchmarks/eval_sprint_type0_fp10_164.3M_1000_seed0.json > /dev/null
 # session 22: type 1's sprint fine-tuned from type 0's 164.27M (not shipped: no stop yet; 8.0M regressed at the start, 10.9M after lr 3e-5)
 for m in 5.0M 8.0M 10.9M; do
@@ -234,12 +237,12 @@ done
 # session 22: type 2 ships runs/stop_type2_travel/stop_1.6M.onnx (the stop before: runs/stop_type2_from0_v3/stop_2.2M.onnx)
 T2OLD=runs/stop_type2_from0_v3/stop_2.2M.onnx; T2NEW=runs/stop_type2_travel/stop_1.6M.onnx
 for s in 0 1; do
-  $PY benchmarks/compare_stops.py --sprint-model models/sprint_type2.onnx --stop-models $T2OLD $T2NEW \
+  $PY benchmarks/compare_stops.py --sprint-model $T2S --stop-models $T2OLD $T2NEW \
       --episodes 500 --seed $s --out benchmarks/compare_stops_type2_s22_seed$s.json
 done
-sweep720 2 from0_v3_2.2M $T2OLD s22
-sweep720 2 travel_1.6M $T2NEW s22
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type2.onnx --stop-model $T2NEW \
+sweep720 2 from0_v3_2.2M $T2OLD s22 $T2S
+sweep720 2 travel_1.6M $T2NEW s22 $T2S
+$PY benchmarks/check_pair.py --sprint-model $T2S --stop-model $T2NEW \
     --sprint-episodes 0 --out benchmarks/check_pair_type2_travel_1.6M.json
 $PY -m training.plots runs/stop_type2_travel docs/img/stop_type2_travel_curve.png
 echo done
