@@ -48,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--episodes", type=int, default=1000)
     s.add_argument("--magma-episodes", type=int, default=None, help="magmaChallenge runs (default: --episodes)")
     s.add_argument("--max-time-s", type=float, default=20.0, help="time limit of a 28 m episode")
+    s.add_argument("--start", choices=("placed", "keyframe"), default="placed",
+                   help="embedded simulator: placed at rest in the start pose (the paper's), or keyframe = standing, then "
+                        "the runtime's sprint_pose crouch, as the agent starts in a match; episodes begin at the hand-over")
     common(s)
     t = sub.add_parser("stop", help="Fig. 5 sweep over running extents")
     t.add_argument("--sprint-model", type=Path, required=True)
@@ -81,6 +84,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     if args.host is not None:
         if randomize:
             raise ValueError("--randomize applies to the embedded simulator only")
+        if args.cmd == "sprint" and args.start != "placed":
+            raise ValueError("--start applies to the embedded simulator only")
         from evaluation import external as X
 
         if args.cmd == "sprint":
@@ -94,7 +99,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                                         gate_acc_y_mps2=args.gate_acc_y, model_gate=not args.no_gate)
     if args.cmd == "sprint":
         return E.evaluate_sprint(str(args.model), args.episodes, args.workers, args.batch, args.seed, args.max_time_s,
-                                 args.magma_episodes, progress, args.nice, randomize)
+                                 args.magma_episodes, progress, args.nice, randomize, args.start)
     return E.evaluate_stop(str(args.sprint_model), str(args.stop_model), E.parse_extents(args.extents),
                            args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice, randomize,
                            args.gate_lean_deg, args.gate_max_steps, args.gate_acc_y, not args.no_gate)

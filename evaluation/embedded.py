@@ -86,9 +86,10 @@ class Episode:
     handover_acc_y_mps2: float = float("nan")  # the accelerometer's forward (torso y) specific force then (m/s^2)
 
 
-def _sprint_end_index(rec: Recording, i: int, proto: SprintProtocol) -> tuple[int, str]:
-    """(last sample index, reason) of robot ``i``'s episode within ``rec``."""
-    x, z, up, t = rec.torso_xyz_m[:, i, 0], rec.torso_xyz_m[:, i, 2], rec.up_z[:, i], rec.t_s
+def _sprint_end_index(t: np.ndarray, xyz: np.ndarray, up: np.ndarray, proto: SprintProtocol) -> tuple[int, str]:
+    """(last sample index, reason) of one robot's episode: samples ``t`` (s from its start),
+    torso ``xyz`` (m) and up-vector z ``up``."""
+    x, z = xyz[:, 0], xyz[:, 2]
     fall = M.first_fall_index(z, up)
     if proto.kind == "paper":
         fin = np.flatnonzero(x > PAPER_FINISH_X_M)
@@ -114,14 +115,23 @@ def _batch_done(xyz: np.ndarray, up: np.ndarray, t_s: float, proto: SprintProtoc
     return done | now
 
 
-def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtocol, rand: "RandomizationConfig | None" = None) -> list[Episode]:
+def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtocol, rand: "RandomizationConfig | None" = None,
+                     start_mode: str = "placed") -> list[Episode]:
     """``n`` sprint episodes of ``proto`` in one batched env, all started together
-    (``rand``: domain randomisation of the robots, default none = the official setup)."""
+    (``rand``: domain randomisation of the robots, default none = the official setup).
+
+    ``start_mode`` "placed" (the paper's, what training uses by default): placed at rest in
+    the sprint start pose. "keyframe": as the agent starts in a match -- placed standing in
+    the zero pose, crouched into the start pose by the runtime's own ``sprint_pose``
+    behaviour (``SprintConfig.start_mode``); the episode (its samples, clock and start
+    position) begins at the hand-over to the policy, so both modes score alike.
+    """
     from training.config import RandomizationConfig, SprintConfig
     from training.envs import SprintEnv
 
     meta = policy.metadata
-    cfg = SprintConfig(start_x_m=proto.start_x_m, fall_z_m=-math.inf, finish_x_m=math.inf, time_limit_s=proto.max_time_s + 10.0)
+    cfg = SprintConfig(start_x_m=proto.start_x_m, fall_z_m=-math.inf, finish_x_m=math.inf, time_limit_s=proto.max_time_s + 10.0,
+                       start_mode=start_mode)
     env = SprintEnv(meta.robot_type, n, seed, cfg, rand or RandomizationConfig())
     env.sim.orientation_bias_deg = meta.orientation_bias_deg
     if proto.kind == "magma":
@@ -129,18 +139,26 @@ def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtoc
     rec = CycleRecorder(env.sim.world)
     rec.start()
     obs = env.reset(seed=seed)
+    keyframe = env.keyframe_start
+    first = rec.n_samples - 1 if keyframe else 0  # the hand-over sample
+    robots = np.asarray(env.slot_robot).copy() if keyframe else np.arange(n)  # slot i drives world robot robots[i]
+    early = np.asarray(env.early).copy() if keyframe else np.zeros(n, bool)
+    t_first = rec.latest()[2] if keyframe else 0.0
     done = np.zeros(n, bool)
     while not done.all():
         obs = env.step(policy(obs))[0]
         xyz, up, t = rec.latest()
-        done = _batch_done(xyz, up, t, proto, done)
+        done = _batch_done(xyz[robots], up[robots], t - t_first, proto, done)
     rec.detach()
     data = rec.snapshot()
     out = []
-    for i in range(n):
-        end, reason = _sprint_end_index(data, i, proto)
-        r = data.robot(i, 0, end + 1)
-        out.append(Episode(r["t_s"], r["xyz_m"], r["up_z"], r["yaw_deg"], r["feet_contact"], reason == "fall", reason))
+    for i, r in enumerate(robots):
+        d = data.robot(int(r), first)
+        t_s = d["t_s"] - d["t_s"][0]
+        end, reason = _sprint_end_index(t_s, d["xyz_m"], d["up_z"], proto)
+        k = slice(0, end + 1)
+        out.append(Episode(t_s[k], d["xyz_m"][k], d["up_z"][k], d["yaw_deg"][k], d["feet_contact"][k], reason == "fall", reason,
+                           early_handover=bool(early[i])))
     env.close()
     return out
 

@@ -37,19 +37,24 @@ def parse_extents(spec: str) -> list[float]:
 
 def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0,
                     max_time_s: float = 20.0, magma_episodes: int | None = None, progress: bool = True,
-                    niceness: int = 0, randomize: dict[str, Any] | None = None) -> dict[str, Any]:
+                    niceness: int = 0, randomize: dict[str, Any] | None = None, start_mode: str = "placed") -> dict[str, Any]:
     """Sprint protocols: ``episodes`` from (-14, 0) (Fig. 3/4a, 28 m, heading, flight) and
     ``magma_episodes`` (default the same number) of the magmaChallenge run benchmark.
     ``randomize``: ``training.config.RandomizationConfig`` fields applied to every robot
-    (robustness; default none = the official setup)."""
+    (robustness; default none = the official setup). ``start_mode``: "placed" in the start
+    pose (the paper's), or "keyframe", crouched into it by the runtime's ``sprint_pose``
+    behaviour as in a match (``embedded.run_sprint_batch``)."""
+    if start_mode not in ("placed", "keyframe"):
+        raise ValueError(f"start_mode must be 'placed' or 'keyframe', got {start_mode!r}")
     meta = load_batch_policy(model, "sprint").metadata  # fail early, in this process
     rand = _randomize_pairs(randomize)
     magma_n = episodes if magma_episodes is None else magma_episodes
     tasks: list[SprintTask] = []
     for j, n in enumerate(split_batches(episodes, batch)):
-        tasks.append(SprintTask(str(model), "paper", n, seed + 1000 * j, max_time_s, want_trace=(j == 0), randomize=rand))
+        tasks.append(SprintTask(str(model), "paper", n, seed + 1000 * j, max_time_s, want_trace=(j == 0), randomize=rand,
+                                start_mode=start_mode))
     for j, n in enumerate(split_batches(magma_n, batch)):
-        tasks.append(SprintTask(str(model), "magma", n, seed + 500_000 + 1000 * j, randomize=rand))
+        tasks.append(SprintTask(str(model), "magma", n, seed + 500_000 + 1000 * j, randomize=rand, start_mode=start_mode))
     tasks.sort(key=lambda t: -t.n)
     t0 = time.time()
     paper, magma, trace = [], [], None
@@ -58,10 +63,12 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
         (paper if task.kind == "paper" else magma).extend(out["episodes"])
         if out["trace"] is not None:
             trace = out["trace"]
+    early = sum(e.pop("early_handover") for e in paper + magma)  # keyframe: a slot took a robot still crouching
     result = S.sprint_summary(paper, magma, S.start_lines_m())
     result.update({"model": str(model), "robot_type": meta.robot_type, "orientation_bias_deg": meta.orientation_bias_deg,
                    "simulator": "embedded", "mujoco": engine_version(), "trace": trace, "wall_time_s": round(time.time() - t0, 1), "seed": seed,
-                   "randomization": dict(rand)})
+                   "randomization": dict(rand), "start_mode": start_mode,
+                   "early_handovers": early})
     return result
 
 

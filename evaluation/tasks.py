@@ -24,6 +24,7 @@ class SprintTask:
     max_time_s: float = 20.0
     want_trace: bool = False
     randomize: tuple[tuple[str, Any], ...] = ()  # RandomizationConfig fields (picklable pairs)
+    start_mode: str = "placed"  # or "keyframe": the runtime's sprint_pose crouch first (run_sprint_batch)
 
 
 @dataclass(frozen=True)
@@ -50,12 +51,14 @@ def run_task(task: SprintTask | StopTask) -> dict[str, Any]:
     if isinstance(task, SprintTask):
         policy = load_batch_policy(task.model, "sprint")
         proto = SprintProtocol.paper(task.max_time_s) if task.kind == "paper" else SprintProtocol.magma()
-        eps = run_sprint_batch(policy, task.n, task.seed, proto, _rand(task))
+        eps = run_sprint_batch(policy, task.n, task.seed, proto, _rand(task), task.start_mode)
         if task.kind == "paper":
             lines = S.start_lines_m()
             metrics = [S.paper_episode_metrics(e, lines) for e in eps]
         else:
             metrics = [S.magma_episode_metrics(e) for e in eps]
+        for m, e in zip(metrics, eps):
+            m["early_handover"] = e.early_handover
     else:
         sprint = load_batch_policy(task.sprint_model, "sprint")
         stop = load_batch_policy(task.stop_model, "stop")

@@ -221,3 +221,28 @@ def test_stop_keeps_each_episodes_metrics_on_request():
     assert "episode_metrics" not in plain and json_safe(kept) == json_safe(plain)  # NaN-safe
     assert len(eps) == plain["episodes"] == 3 and [m["batch_seed"] for m in eps] == [5, 5, 5]
     assert sum(m["fell"] for m in eps) == plain["falls"]
+
+
+def test_keyframe_start_episodes_begin_at_the_handover(models):
+    """``start_mode="keyframe"``: the robots are placed standing and crouched by the runtime's
+    sprint_pose behaviour; the episode starts when the policy takes over, crouched at rest."""
+    policy = load_batch_policy(models["hold"], "sprint")
+    placed = run_sprint_batch(policy, 2, 0, SprintProtocol.magma())
+    crouched = run_sprint_batch(policy, 2, 0, SprintProtocol.magma(), start_mode="keyframe")
+    for p, k in zip(placed, crouched):
+        assert k.t_s[0] == 0.0 and np.allclose(np.diff(k.t_s), 0.02) and not k.early_handover
+        # the crouch ends in the placed start pose: torso height within 1 cm of the placed robot's,
+        # well below the standing zero pose it began in
+        assert k.xyz_m[0, 2] == pytest.approx(p.xyz_m[5, 2], abs=0.01)
+        assert k.xyz_m[0, 0] == pytest.approx(-13.5, abs=0.05)
+        r = M.magma_speed(k.t_s, k.xyz_m[:, 0], M.is_fallen(k.xyz_m[:, 2], k.up_z))
+        assert not k.fell and r.complete and r.start_time_s == pytest.approx(4.02)  # the clock from the hand-over
+
+
+def test_cli_start_mode_is_recorded(models, capsys):
+    from evaluation.cli import main
+
+    assert main(["sprint", "--model", str(models["hold"]), "--episodes", "2", "--magma-episodes", "0", "--max-time-s", "0.3",
+                 "--workers", "0", "--start", "keyframe", "--json", "--no-progress"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["start_mode"] == "keyframe" and res["early_handovers"] == 0 and res["episodes"] == 2
