@@ -245,4 +245,42 @@ sweep720 2 travel_1.6M $T2NEW s22 $T2S
 $PY benchmarks/check_pair.py --sprint-model $T2S --stop-model $T2NEW \
     --sprint-episodes 0 --out benchmarks/check_pair_type2_travel_1.6M.json
 $PY -m training.plots runs/stop_type2_travel docs/img/stop_type2_travel_curve.png
+# session 23: type 1's stop against the 10.87M sprint (runs/stop_type1_for10); that sprint stumbles after the runtime's
+# start, so it is fine-tuned on it (runs/sprint_type1_kf, start_mode keyframe) and the stop re-tuned (runs/stop_type1_for12);
+# type 1 ships runs/sprint_type1_kf/sprint_12.2M.onnx with runs/stop_type1_for12/stop_5.6M.onnx
+S109=runs/sprint_type1_from164/sprint_10.9M.onnx; S122=runs/sprint_type1_kf/sprint_12.2M.onnx
+T1P=runs/stop_type1_travel/stop_2.6M.onnx; T1A=runs/stop_type1_for10/stop_3.5M.onnx
+T1B=runs/stop_type1_for12/stop_4.6M.onnx; T1C=runs/stop_type1_for12/stop_5.6M.onnx
+$BIN/agent-eval sprint --model $S109 --episodes 1000 --seed 1 $EV --out benchmarks/eval_sprint_type1_from164_10.9M_1000_seed1.json > /dev/null
+$BIN/agent-eval sprint --model $S122 --episodes 1000 --seed 0 $EV --out benchmarks/eval_sprint_type1_kf_12.2M_1000_seed0.json > /dev/null
+$BIN/agent-eval sprint --model $S109 --episodes 1000 --seed 0 --start keyframe $EV \
+    --out benchmarks/eval_sprint_type1_from164_10.9M_keyframe_1000_seed0.json > /dev/null
+$BIN/agent-eval sprint --model $S122 --episodes 1000 --seed 0 --start keyframe $EV \
+    --out benchmarks/eval_sprint_type1_kf_12.2M_keyframe_1000_seed0.json > /dev/null
+# the 10.87M sprint exported without its heading correction (agent-export runs/sprint_type1_from164 OUT at 10.87M)
+$BIN/agent-eval sprint --model runs/sprint_type1_from164/sprint_10.9M_nobias.onnx --episodes 200 --seed 0 --start keyframe $EV \
+    --out benchmarks/eval_sprint_type1_from164_10.9M_nobias_keyframe_200_seed0.json > /dev/null
+$BIN/agent-eval sprint --model runs/sprint_type0_fp10/sprint_153.4M.onnx --episodes 200 --seed 0 --start keyframe $EV \
+    --out benchmarks/eval_sprint_type0_fp10_153.4M_keyframe_200_seed0.json > /dev/null
+for s in 0 1; do
+  $PY benchmarks/compare_stops.py --sprint-model $S109 --stop-models $T1P $T1A --episodes 500 --seed $s \
+      --out benchmarks/compare_stops_type1_s23_seed$s.json
+  $PY benchmarks/compare_stops.py --sprint-model $S122 --stop-models $T1A $T1B $T1C --episodes 500 --seed $s \
+      --out benchmarks/compare_stops_type1_s23_kf_seed$s.json
+done
+sweep720 1 travel_2.6M $T1P s23 $S109
+sweep720 1 for10_3.5M $T1A s23 $S109
+sweep720 1 for12_5.6M $T1C s23 $S122
+$PY benchmarks/check_pair.py --sprint-model $S109 --stop-model $T1A --sprint-episodes 0 \
+    --out benchmarks/check_pair_type1_for10_3.5M.json || true        # fails: the demos (3/10, 7/10)
+$PY benchmarks/check_pair.py --sprint-model $S122 --stop-model $T1A --sprint-episodes 0 \
+    --out benchmarks/check_pair_type1_kf_12.2M_for10_3.5M.json || true  # fails: 4/100 (seed 7), 10/240, 1/10 demos
+$PY benchmarks/check_pair.py --sprint-model $S122 --stop-model $T1B --sprint-episodes 0 \
+    --out benchmarks/check_pair_type1_kf_12.2M_for12_4.6M.json || true  # fails: 3/100 (seed 0)
+$PY benchmarks/check_pair.py --sprint-model $S122 --stop-model $T1C --sprint-episodes 0 \
+    --out benchmarks/check_pair_type1_kf_12.2M_for12_5.6M.json
+$PY -m training.plots runs/sprint_type1_from164 docs/img/sprint_type1_from164_curve.png
+$PY -m training.plots runs/sprint_type1_kf docs/img/sprint_type1_kf_curve.png
+$PY -m training.plots runs/stop_type1_for10 docs/img/stop_type1_for10_curve.png
+$PY -m training.plots runs/stop_type1_for12 docs/img/stop_type1_for12_curve.png
 echo done
