@@ -22,7 +22,7 @@ import numpy as np
 from agent.worldmodel.rotation import forward_lean_deg
 from evaluation import metrics as M
 from evaluation.policy import BatchPolicy
-from evaluation.recorder import CycleRecorder, Recording
+from evaluation.recorder import CycleRecorder
 from simulator.physics_config import CYCLE_S
 
 if TYPE_CHECKING:
