@@ -283,4 +283,9 @@ $PY -m training.plots runs/sprint_type1_from164 docs/img/sprint_type1_from164_cu
 $PY -m training.plots runs/sprint_type1_kf docs/img/sprint_type1_kf_curve.png
 $PY -m training.plots runs/stop_type1_for10 docs/img/stop_type1_for10_curve.png
 $PY -m training.plots runs/stop_type1_for12 docs/img/stop_type1_for12_curve.png
+# session 23: type 2's sprint from type 0's 164.27M (keyframe start, lr 3e-5), screening of its 2.20M export (not shipped)
+for st in placed keyframe; do
+  $BIN/agent-eval sprint --model runs/sprint_type2_from164/sprint_2.2M.onnx --episodes 200 --seed 0 --start $st $EV \
+      --out benchmarks/eval_sprint_type2_from164_2.2M_${st}_200_seed0.json > /dev/null
+done
 echo done
