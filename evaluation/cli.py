@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from agent.handover_gate import MAX_WAIT_STEPS
+from training.config import SPRINT_START_MODES
 
 log = logging.getLogger("evaluation.cli")
 
@@ -48,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--episodes", type=int, default=1000)
     s.add_argument("--magma-episodes", type=int, default=None, help="magmaChallenge runs (default: --episodes)")
     s.add_argument("--max-time-s", type=float, default=20.0, help="time limit of a 28 m episode")
-    s.add_argument("--start", choices=("placed", "keyframe"), default="placed",
+    s.add_argument("--start", choices=SPRINT_START_MODES, default="placed",
                    help="embedded simulator: placed at rest in the start pose (the paper's), or keyframe = standing, then "
                         "the runtime's sprint_pose crouch, as the agent starts in a match; episodes begin at the hand-over")
     common(s)

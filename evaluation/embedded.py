@@ -139,11 +139,10 @@ def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtoc
     rec = CycleRecorder(env.sim.world)
     rec.start()
     obs = env.reset(seed=seed)
+    first, t_first = rec.n_samples - 1, rec.latest()[2]  # the hand-over sample and time (placed: the placement, 0, 0.0)
     keyframe = env.keyframe_start
-    first = rec.n_samples - 1 if keyframe else 0  # the hand-over sample
     robots = np.asarray(env.slot_robot).copy() if keyframe else np.arange(n)  # slot i drives world robot robots[i]
     early = np.asarray(env.early).copy() if keyframe else np.zeros(n, bool)
-    t_first = rec.latest()[2] if keyframe else 0.0
     done = np.zeros(n, bool)
     while not done.all():
         obs = env.step(policy(obs))[0]

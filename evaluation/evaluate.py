@@ -20,6 +20,7 @@ from evaluation.parallel import run_parallel, split_batches
 from evaluation.policy import load_batch_policy
 from evaluation.tasks import SprintTask, StopTask, run_task
 from simulator.physics_config import engine_version
+from training.config import SPRINT_START_MODES
 
 log = logging.getLogger(__name__)
 
@@ -44,8 +45,8 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
     (robustness; default none = the official setup). ``start_mode``: "placed" in the start
     pose (the paper's), or "keyframe", crouched into it by the runtime's ``sprint_pose``
     behaviour as in a match (``embedded.run_sprint_batch``)."""
-    if start_mode not in ("placed", "keyframe"):
-        raise ValueError(f"start_mode must be 'placed' or 'keyframe', got {start_mode!r}")
+    if start_mode not in SPRINT_START_MODES:  # fail early, in this process (SprintEnv checks it in the workers)
+        raise ValueError(f"start_mode must be one of {SPRINT_START_MODES}, got {start_mode!r}")
     meta = load_batch_policy(model, "sprint").metadata  # fail early, in this process
     rand = _randomize_pairs(randomize)
     magma_n = episodes if magma_episodes is None else magma_episodes

@@ -66,6 +66,10 @@ class RandomizationConfig:
         return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) != getattr(default, f.name)}
 
 
+#: How a sprint episode can start (``SprintConfig.start_mode``).
+SPRINT_START_MODES = ("placed", "keyframe")
+
+
 @dataclass(frozen=True)
 class SprintConfig:
     """Sprint task (paper §3.5)."""

@@ -112,7 +112,7 @@ from agent.worldmodel.rotation import forward_lean_deg
 from agent.worldmodel.zpredictor import LinearZPredictor
 from behaviors.keyframe import SPRINT_START_POSE, pose_vector
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash, engine_version
-from training.config import RandomizationConfig, SprintConfig, StopConfig
+from training.config import SPRINT_START_MODES, RandomizationConfig, SprintConfig, StopConfig
 from training.simloop import CONTROL_PERIOD_CYCLES, SimBatch
 
 if TYPE_CHECKING:
@@ -319,7 +319,7 @@ class _BatchedTaskEnv:
 class SprintEnv(_BatchedTaskEnv):
     """Batched sprint task (see the module docstring)."""
 
-    START_MODES = ("placed", "keyframe")
+    START_MODES = SPRINT_START_MODES
 
     def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: SprintConfig = SprintConfig(),
                  rand: RandomizationConfig = RandomizationConfig(), zpredictor: str = "") -> None:
