@@ -288,4 +288,32 @@ for st in placed keyframe; do
   $BIN/agent-eval sprint --model runs/sprint_type2_from164/sprint_2.2M.onnx --episodes 200 --seed 0 --start $st $EV \
       --out benchmarks/eval_sprint_type2_from164_2.2M_${st}_200_seed0.json > /dev/null
 done
+# session 24: type 2 ships runs/sprint_type2_from164/sprint_6.1M.onnx with runs/stop_type2_for6/stop_2.2M.onnx
+S61=runs/sprint_type2_from164/sprint_6.1M.onnx; T2P=runs/stop_type2_travel/stop_1.6M.onnx
+T2A=runs/stop_type2_for6/stop_2.2M.onnx; T2B=runs/stop_type2_for6/stop_3.8M.onnx
+for st in placed keyframe; do
+  $BIN/agent-eval sprint --model $S61 --episodes 200 --seed 0 --start $st $EV \
+      --out benchmarks/eval_sprint_type2_from164_6.1M_${st}_200_seed0.json > /dev/null
+  $BIN/agent-eval sprint --model $S61 --episodes 1000 --seed 0 --start $st $EV \
+      --out benchmarks/eval_sprint_type2_from164_6.1M_${st}_1000_seed0.json > /dev/null
+done
+$PY benchmarks/compare_stops.py --sprint-model $S61 --stop-models $T2P $T2A --episodes 500 --seed 0 \
+    --out benchmarks/compare_stops_type2_s24_mid_seed0.json
+for s in 0 1; do
+  $PY benchmarks/compare_stops.py --sprint-model $S61 --stop-models $T2A $T2B --episodes 500 --seed $s \
+      --out benchmarks/compare_stops_type2_s24_seed$s.json
+done
+sweep720 2 for6_2.2M $T2A s24 $S61
+sweep720 2 for6_3.8M $T2B s24 $S61
+$PY benchmarks/check_pair.py --sprint-model $S61 --stop-model $T2B --sprint-episodes 0 \
+    --out benchmarks/check_pair_type2_from164_6.1M_for6_3.8M.json || true  # fails: 3/100, 3/100
+$PY benchmarks/check_pair.py --sprint-model $S61 --stop-model $T2A --sprint-episodes 0 \
+    --out benchmarks/check_pair_type2_from164_6.1M_for6_2.2M.json
+$PY -m training.plots runs/sprint_type2_from164 docs/img/sprint_type2_from164_curve.png
+$PY -m training.plots runs/stop_type2_for6 docs/img/stop_type2_for6_curve.png
+# the shipped type-3 and type-4 sprints from the runtime's keyframe start
+$BIN/agent-eval sprint --model runs/sprint_type3_from0/sprint_18.5M.onnx --episodes 200 --seed 0 --start keyframe $EV \
+    --out benchmarks/eval_sprint_type3_from0_18.5M_keyframe_200_seed0.json > /dev/null
+$BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --episodes 200 --seed 0 --start keyframe $EV \
+    --out benchmarks/eval_sprint_type4_from0_v2_8.4M_keyframe_200_seed0.json > /dev/null
 echo done
