@@ -316,4 +316,5 @@ $BIN/agent-eval sprint --model runs/sprint_type3_from0/sprint_18.5M.onnx --episo
     --out benchmarks/eval_sprint_type3_from0_18.5M_keyframe_200_seed0.json > /dev/null
 $BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --episodes 200 --seed 0 --start keyframe $EV \
     --out benchmarks/eval_sprint_type4_from0_v2_8.4M_keyframe_200_seed0.json > /dev/null
+$PY -m training.plots runs/sprint_type4_from164 docs/img/sprint_type4_from164_curve.png  # in training (session 24)
 echo done
