@@ -316,5 +316,15 @@ $BIN/agent-eval sprint --model runs/sprint_type3_from0/sprint_18.5M.onnx --episo
     --out benchmarks/eval_sprint_type3_from0_18.5M_keyframe_200_seed0.json > /dev/null
 $BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --episodes 200 --seed 0 --start keyframe $EV \
     --out benchmarks/eval_sprint_type4_from0_v2_8.4M_keyframe_200_seed0.json > /dev/null
-$PY -m training.plots runs/sprint_type4_from164 docs/img/sprint_type4_from164_curve.png  # in training (session 24)
+# session 25: type 4's sprint from type 0's 164.27M on the keyframe start (not shipped: 34/1000 from that start)
+for m in 11.9M 12.6M 14.5M 16.3M; do
+  for st in placed keyframe; do
+    $BIN/agent-eval sprint --model runs/sprint_type4_from164/sprint_$m.onnx --episodes 200 --seed 0 --start $st $EV \
+        --out benchmarks/eval_sprint_type4_from164_${m}_${st}_200_seed0.json > /dev/null
+  done
+done
+$BIN/agent-eval sprint --model runs/sprint_type4_from164/sprint_12.6M.onnx --episodes 1000 --seed 0 --start keyframe $EV \
+    --out benchmarks/eval_sprint_type4_from164_12.6M_keyframe_1000_seed0.json > /dev/null
+$PY -m training.plots runs/sprint_type4_from164 docs/img/sprint_type4_from164_curve.png  # in training
+$PY -m training.plots runs/stop_type4_for12 docs/img/stop_type4_for12_curve.png  # in training
 echo done
