@@ -172,6 +172,10 @@ $PY benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx --sto
 # of types 1-4 below are byte-identical to their models/ files of sessions 15-22.
 T1S=runs/sprint_type1_from0/sprint_5.4M.onnx; T2S=runs/sprint_type2_from0_v2/sprint_3.4M.onnx
 T3S=runs/sprint_type3_from0/sprint_18.5M.onnx; T4S=runs/sprint_type4_from0_v2/sprint_8.4M.onnx
+sprint_screen() {  # sprint_screen RUN EXPORT START EPISODES: runs/RUN/sprint_EXPORT.onnx, seed 0
+  $BIN/agent-eval sprint --model runs/$1/sprint_$2.onnx --episodes $4 --seed 0 --start $3 $EV \
+      --out benchmarks/eval_${1}_${2}_${3}_${4}_seed0.json > /dev/null
+}
 sweep720() {  # sweep720 TYPE NAME STOP_MODEL SESSION SPRINT_MODEL
   $BIN/agent-eval stop --sprint-model $5 --stop-model $3 --extents 0.42:1.80:0.06 \
       --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type${1}_${2}_${4}_sweep720.json > /dev/null
@@ -253,15 +257,11 @@ T1P=runs/stop_type1_travel/stop_2.6M.onnx; T1A=runs/stop_type1_for10/stop_3.5M.o
 T1B=runs/stop_type1_for12/stop_4.6M.onnx; T1C=runs/stop_type1_for12/stop_5.6M.onnx
 $BIN/agent-eval sprint --model $S109 --episodes 1000 --seed 1 $EV --out benchmarks/eval_sprint_type1_from164_10.9M_1000_seed1.json > /dev/null
 $BIN/agent-eval sprint --model $S122 --episodes 1000 --seed 0 $EV --out benchmarks/eval_sprint_type1_kf_12.2M_1000_seed0.json > /dev/null
-$BIN/agent-eval sprint --model $S109 --episodes 1000 --seed 0 --start keyframe $EV \
-    --out benchmarks/eval_sprint_type1_from164_10.9M_keyframe_1000_seed0.json > /dev/null
-$BIN/agent-eval sprint --model $S122 --episodes 1000 --seed 0 --start keyframe $EV \
-    --out benchmarks/eval_sprint_type1_kf_12.2M_keyframe_1000_seed0.json > /dev/null
+sprint_screen sprint_type1_from164 10.9M keyframe 1000
+sprint_screen sprint_type1_kf 12.2M keyframe 1000
 # the 10.87M sprint exported without its heading correction (agent-export runs/sprint_type1_from164 OUT at 10.87M)
-$BIN/agent-eval sprint --model runs/sprint_type1_from164/sprint_10.9M_nobias.onnx --episodes 200 --seed 0 --start keyframe $EV \
-    --out benchmarks/eval_sprint_type1_from164_10.9M_nobias_keyframe_200_seed0.json > /dev/null
-$BIN/agent-eval sprint --model runs/sprint_type0_fp10/sprint_153.4M.onnx --episodes 200 --seed 0 --start keyframe $EV \
-    --out benchmarks/eval_sprint_type0_fp10_153.4M_keyframe_200_seed0.json > /dev/null
+sprint_screen sprint_type1_from164 10.9M_nobias keyframe 200
+sprint_screen sprint_type0_fp10 153.4M keyframe 200
 for s in 0 1; do
   $PY benchmarks/compare_stops.py --sprint-model $S109 --stop-models $T1P $T1A --episodes 500 --seed $s \
       --out benchmarks/compare_stops_type1_s23_seed$s.json
@@ -284,18 +284,13 @@ $PY -m training.plots runs/sprint_type1_kf docs/img/sprint_type1_kf_curve.png
 $PY -m training.plots runs/stop_type1_for10 docs/img/stop_type1_for10_curve.png
 $PY -m training.plots runs/stop_type1_for12 docs/img/stop_type1_for12_curve.png
 # session 23: type 2's sprint from type 0's 164.27M (keyframe start, lr 3e-5), screening of its 2.20M export (not shipped)
-for st in placed keyframe; do
-  $BIN/agent-eval sprint --model runs/sprint_type2_from164/sprint_2.2M.onnx --episodes 200 --seed 0 --start $st $EV \
-      --out benchmarks/eval_sprint_type2_from164_2.2M_${st}_200_seed0.json > /dev/null
-done
+for st in placed keyframe; do sprint_screen sprint_type2_from164 2.2M $st 200; done
 # session 24: type 2 ships runs/sprint_type2_from164/sprint_6.1M.onnx with runs/stop_type2_for6/stop_2.2M.onnx
 S61=runs/sprint_type2_from164/sprint_6.1M.onnx; T2P=runs/stop_type2_travel/stop_1.6M.onnx
 T2A=runs/stop_type2_for6/stop_2.2M.onnx; T2B=runs/stop_type2_for6/stop_3.8M.onnx
 for st in placed keyframe; do
-  $BIN/agent-eval sprint --model $S61 --episodes 200 --seed 0 --start $st $EV \
-      --out benchmarks/eval_sprint_type2_from164_6.1M_${st}_200_seed0.json > /dev/null
-  $BIN/agent-eval sprint --model $S61 --episodes 1000 --seed 0 --start $st $EV \
-      --out benchmarks/eval_sprint_type2_from164_6.1M_${st}_1000_seed0.json > /dev/null
+  sprint_screen sprint_type2_from164 6.1M $st 200
+  sprint_screen sprint_type2_from164 6.1M $st 1000
 done
 $PY benchmarks/compare_stops.py --sprint-model $S61 --stop-models $T2P $T2A --episodes 500 --seed 0 \
     --out benchmarks/compare_stops_type2_s24_mid_seed0.json
@@ -312,19 +307,13 @@ $PY benchmarks/check_pair.py --sprint-model $S61 --stop-model $T2A --sprint-epis
 $PY -m training.plots runs/sprint_type2_from164 docs/img/sprint_type2_from164_curve.png
 $PY -m training.plots runs/stop_type2_for6 docs/img/stop_type2_for6_curve.png
 # the shipped type-3 and type-4 sprints from the runtime's keyframe start
-$BIN/agent-eval sprint --model runs/sprint_type3_from0/sprint_18.5M.onnx --episodes 200 --seed 0 --start keyframe $EV \
-    --out benchmarks/eval_sprint_type3_from0_18.5M_keyframe_200_seed0.json > /dev/null
-$BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --episodes 200 --seed 0 --start keyframe $EV \
-    --out benchmarks/eval_sprint_type4_from0_v2_8.4M_keyframe_200_seed0.json > /dev/null
+sprint_screen sprint_type3_from0 18.5M keyframe 200
+sprint_screen sprint_type4_from0_v2 8.4M keyframe 200
 # session 25: type 4's sprint from type 0's 164.27M on the keyframe start (not shipped: 34/1000 from that start)
 for m in 11.9M 12.6M 14.5M 16.3M; do
-  for st in placed keyframe; do
-    $BIN/agent-eval sprint --model runs/sprint_type4_from164/sprint_$m.onnx --episodes 200 --seed 0 --start $st $EV \
-        --out benchmarks/eval_sprint_type4_from164_${m}_${st}_200_seed0.json > /dev/null
-  done
+  for st in placed keyframe; do sprint_screen sprint_type4_from164 $m $st 200; done
 done
-$BIN/agent-eval sprint --model runs/sprint_type4_from164/sprint_12.6M.onnx --episodes 1000 --seed 0 --start keyframe $EV \
-    --out benchmarks/eval_sprint_type4_from164_12.6M_keyframe_1000_seed0.json > /dev/null
+sprint_screen sprint_type4_from164 12.6M keyframe 1000
 $PY -m training.plots runs/sprint_type4_from164 docs/img/sprint_type4_from164_curve.png  # in training
 $PY -m training.plots runs/stop_type4_for12 docs/img/stop_type4_for12_curve.png  # in training
 echo done
