@@ -56,6 +56,35 @@ def test_keyframe_start_env_hands_over_a_settled_robot():
     assert len(set(env.slot_robot.tolist())) == 2
 
 
+def test_mixed_start_env_runs_both_starts_side_by_side():
+    from training.config import RandomizationConfig, SprintConfig
+    from training.envs import MixedStartSprintEnv, SprintEnv, make_batched_env
+
+    cfg = SprintConfig(start_mode="mixed", keyframe_fraction=0.5, time_limit_s=0.6)
+    env = make_batched_env("sprint", 0, 4, 3, cfg, RandomizationConfig())
+    assert isinstance(env, MixedStartSprintEnv) and env.n_placed == 2
+    placed, keyframe = env.parts
+    assert not placed.keyframe_start and keyframe.keyframe_start and keyframe.sim.n == 4
+    obs = env.reset()
+    names = [n for n, _ in __import__("agent.observation", fromlist=["x"]).observation_layout(env.robot)]
+    fz = [names.index(n) for n in names if n.startswith("force_") and n.endswith("_fz")]
+    assert obs.shape == (4, placed.sim.obs_dim)
+    assert (obs[2:, fz] > 5.0).all() and (obs[:2, fz] == 0.0).all()  # settled on its feet vs. placed, no contact yet
+    # each part is the plain env of its start: the same seed gives the same observations
+    alone = SprintEnv(0, 2, seed=3, cfg=SprintConfig(time_limit_s=0.6), rand=RandomizationConfig())
+    np.testing.assert_array_equal(obs[:2], alone.reset())
+    ended = []
+    for _ in range(12):  # 10-step episodes: they end and auto-reset on both sides
+        obs, rew, term, trunc, infos = env.step(np.zeros((4, placed.sim.act_dim), np.float32))
+        assert obs.shape == (4, placed.sim.obs_dim) and rew.shape == term.shape == (4,)
+        ended += [(i, info["keyframe_start"]) for i, info in enumerate(infos) if "episode" in info]
+    assert sorted(i for i, _ in ended) == [0, 1, 2, 3] and all(k == (i >= 2) for i, k in ended)
+    with pytest.raises(ValueError, match="keyframe_fraction"):
+        MixedStartSprintEnv(0, 4, cfg=SprintConfig(start_mode="mixed", keyframe_fraction=1.0))
+    with pytest.raises(ValueError, match="MixedStartSprintEnv"):
+        SprintEnv(0, 2, cfg=cfg)
+
+
 def test_placed_start_is_the_default():
     from training.config import SprintConfig
     from training.envs import SprintEnv

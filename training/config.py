@@ -67,7 +67,7 @@ class RandomizationConfig:
 
 
 #: How a sprint episode can start (``SprintConfig.start_mode``).
-SPRINT_START_MODES = ("placed", "keyframe")
+SPRINT_START_MODES = ("placed", "keyframe", "mixed")
 
 
 @dataclass(frozen=True)
@@ -83,9 +83,12 @@ class SprintConfig:
     # How an episode starts (training.envs.SprintEnv): "placed" = placed in the sprint start
     # pose at rest (the default, what every run so far trained on); "keyframe" = placed
     # standing in the zero pose, then the runtime's own ``sprint_pose`` keyframe behaviour
-    # crouches it until settled, as the agent starts on a real server (beam, then prepare).
+    # crouches it until settled, as the agent starts on a real server (beam, then prepare);
+    # "mixed" = both side by side (training.envs.MixedStartSprintEnv), ``keyframe_fraction`` of
+    # the envs on the keyframe start, so that a policy keeps both starts.
     start_mode: str = "placed"
     keyframe_pool: int = 0  # "keyframe": extra robots running start preludes (0 = as many as envs)
+    keyframe_fraction: float = 0.5  # "mixed": share of the envs on the keyframe start
     # Reward shaping (all 0 = the paper's reward, pure x progress). ``alive_bonus`` is added
     # per env step that does not end in a fall, ``fall_penalty`` subtracted on the falling step.
     alive_bonus: float = 0.0

@@ -35,6 +35,8 @@ Start
     As in ``StopEnv``, these preludes run on ``keyframe_pool`` extra robots of the same
     world (default: as many as envs) and a slot takes over a settled one (if none is,
     the one longest in its prelude: ``info["early_handover"]``), so no robot is paused.
+    ``start_mode = "mixed"`` (``MixedStartSprintEnv``) runs both starts side by side,
+    ``keyframe_fraction`` of the envs on the keyframe start.
 Reward
     ``r_t = x_t - x_{t-1}``: progress of the ground-truth torso x (m) over the env step
     (the paper's). Optional shaping (``SprintConfig``, all 0 by default):
@@ -101,6 +103,7 @@ from __future__ import annotations
 import functools
 import logging
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -319,12 +322,13 @@ class _BatchedTaskEnv:
 class SprintEnv(_BatchedTaskEnv):
     """Batched sprint task (see the module docstring)."""
 
-    START_MODES = SPRINT_START_MODES
+    START_MODES = ("placed", "keyframe")  # "mixed": ``MixedStartSprintEnv`` (``make_batched_env`` picks it)
 
     def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: SprintConfig = SprintConfig(),
                  rand: RandomizationConfig = RandomizationConfig(), zpredictor: str = "") -> None:
         if cfg.start_mode not in self.START_MODES:
-            raise ValueError(f"SprintConfig.start_mode must be one of {self.START_MODES}, got {cfg.start_mode!r}")
+            hint = " (a 'mixed' start is MixedStartSprintEnv)" if cfg.start_mode in SPRINT_START_MODES else ""
+            raise ValueError(f"SprintConfig.start_mode must be one of {self.START_MODES}, got {cfg.start_mode!r}{hint}")
         self.keyframe_start = cfg.start_mode == "keyframe"
         n_robots = num_envs + (cfg.keyframe_pool or num_envs) if self.keyframe_start else None
         super().__init__(robot_type, num_envs, seed, rand, n_robots=n_robots, zpredictor=zpredictor)
@@ -455,6 +459,65 @@ class SprintEnv(_BatchedTaskEnv):
         if self.keyframe_start:
             extra["early_handover"] = self.early.copy()
         return self._finish(obs, rew, term, trunc, extra, self._diverged(pos0, obs))
+
+
+class MixedStartSprintEnv:
+    """The sprint task on both starts side by side (``SprintConfig.start_mode = "mixed"``).
+
+    The first ``num_envs - k`` slots start "placed", the last ``k = round(keyframe_fraction *
+    num_envs)`` (at least 1 of each) on the "keyframe" start; each part is a ``SprintEnv`` with
+    its own world (seeds ``seed`` and ``seed + 500``), stepped one after the other. Same API,
+    rewards, terminations and infos as ``SprintEnv``; an ended episode's info says which start it
+    had (``keyframe_start``). Trained on the keyframe start alone, a policy forgets the placed one
+    (type 4, session 25: 3 -> 12 falls in 200 placed runs), so this keeps both in every update.
+    """
+
+    render_mode: str | None = None
+    metadata: dict[str, Any] = {"render_modes": []}
+    KEYFRAME_SEED_OFFSET = 500
+
+    def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: SprintConfig = SprintConfig(start_mode="mixed"),
+                 rand: RandomizationConfig = RandomizationConfig(), zpredictor: str = "") -> None:
+        if not 0.0 < cfg.keyframe_fraction < 1.0:
+            raise ValueError(f"SprintConfig.keyframe_fraction must be in (0, 1) for a mixed start, got {cfg.keyframe_fraction!r}")
+        if num_envs < 2:
+            raise ValueError(f"a mixed start needs at least 2 envs (one per start), got {num_envs}")
+        k = min(max(int(round(cfg.keyframe_fraction * num_envs)), 1), num_envs - 1)
+        self.cfg = cfg
+        self.num_envs = int(num_envs)
+        self.n_placed = self.num_envs - k
+        self.parts = (SprintEnv(robot_type, self.n_placed, seed, replace(cfg, start_mode="placed"), rand, zpredictor=zpredictor),
+                      SprintEnv(robot_type, k, seed + self.KEYFRAME_SEED_OFFSET, replace(cfg, start_mode="keyframe"), rand,
+                                zpredictor=zpredictor))
+        self.robot_type = self.parts[0].robot_type
+        self.observation_space = self.parts[0].observation_space
+        self.action_space = self.parts[0].action_space
+
+    @property
+    def robot(self):
+        return self.parts[0].robot
+
+    @property
+    def sim_errors(self) -> int:
+        return sum(p.sim_errors for p in self.parts)
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        offsets = (0, self.KEYFRAME_SEED_OFFSET)
+        return np.concatenate([p.reset(None if seed is None else seed + o) for p, o in zip(self.parts, offsets)])
+
+    def step(self, actions: np.ndarray) -> tuple:
+        actions = np.asarray(actions)
+        outs = [p.step(a) for p, a in zip(self.parts, (actions[:self.n_placed], actions[self.n_placed:]))]
+        obs, rew, term, trunc = (np.concatenate([o[i] for o in outs]) for i in range(4))
+        infos = outs[0][4] + outs[1][4]
+        for i, info in enumerate(infos):
+            if "episode" in info:
+                info["keyframe_start"] = i >= self.n_placed
+        return obs, rew, term, trunc, infos
+
+    def close(self) -> None:
+        for p in self.parts:
+            p.close()
 
 
 class StopEnv(_BatchedTaskEnv):
@@ -648,6 +711,8 @@ def make_batched_env(task: str, robot_type: int, num_envs: int, seed: int, task_
                      zpredictor: str = "") -> _BatchedTaskEnv:
     """One batched env of ``task`` ("sprint" | "stop"); ``zpredictor``: fitted z-predictor file ("" = leg kinematics)."""
     if task == "sprint":
+        if task_cfg.start_mode == "mixed":
+            return MixedStartSprintEnv(robot_type, num_envs, seed, task_cfg, rand, zpredictor=zpredictor)
         return SprintEnv(robot_type, num_envs, seed, task_cfg, rand, zpredictor=zpredictor)
     if task == "stop":
         return StopEnv(robot_type, num_envs, seed, task_cfg, rand, zpredictor=zpredictor)
