@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -73,12 +76,24 @@ def test_mixed_start_env_runs_both_starts_side_by_side():
     # each part is the plain env of its start: the same seed gives the same observations
     alone = SprintEnv(0, 2, seed=3, cfg=SprintConfig(time_limit_s=0.6), rand=RandomizationConfig())
     np.testing.assert_array_equal(obs[:2], alone.reset())
-    ended = []
+    ended, infos_seen = [], []
     for _ in range(12):  # 10-step episodes: they end and auto-reset on both sides
         obs, rew, term, trunc, infos = env.step(np.zeros((4, placed.sim.act_dim), np.float32))
         assert obs.shape == (4, placed.sim.obs_dim) and rew.shape == term.shape == (4,)
         ended += [(i, info["keyframe_start"]) for i, info in enumerate(infos) if "episode" in info]
+        infos_seen += infos
     assert sorted(i for i, _ in ended) == [0, 1, 2, 3] and all(k == (i >= 2) for i, k in ended)
+    # the training log counts each start's episodes and falls (TensorBoard run/fall_rate_<start>_start)
+    from training.callbacks import TrainingCallback
+
+    cb = TrainingCallback(Path("unused.csv"), lambda *a: None, 100, checkpoint_every_s=1e9, progress_bar=False)
+    cb._last_ckpt = time.time()
+    cb.locals = {"infos": infos_seen}
+    cb._on_step()
+    placed_eps = sum(1 for i in infos_seen if "episode" in i and not i["keyframe_start"])
+    kf_falls = sum(1 for i in infos_seen if "episode" in i and i["keyframe_start"] and i["fell"])
+    got = cb.episodes_and_falls_by_start()
+    assert got["placed"][0] == placed_eps >= 2 and got["keyframe"][1] == kf_falls and sum(v[0] for v in got.values()) == len(ended)
     with pytest.raises(ValueError, match="keyframe_fraction"):
         MixedStartSprintEnv(0, 4, cfg=SprintConfig(start_mode="mixed", keyframe_fraction=1.0))
     with pytest.raises(ValueError, match="MixedStartSprintEnv"):

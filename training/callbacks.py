@@ -54,6 +54,7 @@ class TrainingCallback(BaseCallback):
         self._falls = 0
         self._sim_errors = 0
         self._successes = 0
+        self._by_start: dict[str, list[int]] = {}  # mixed start: "placed"/"keyframe" -> [episodes, falls]
 
     def wall_time_s(self) -> float:
         return self.wall_time_offset_s + (time.time() - self._t0)
@@ -91,11 +92,19 @@ class TrainingCallback(BaseCallback):
             self._falls += int(bool(info.get("fell", False)))
             self._sim_errors += int(bool(info.get("sim_error", False)))
             self._successes += int(bool(info.get("success", False) or info.get("finished", False)))
+            if "keyframe_start" in info:
+                counts = self._by_start.setdefault("keyframe" if info["keyframe_start"] else "placed", [0, 0])
+                counts[0] += 1
+                counts[1] += int(bool(info.get("fell", False)))
         if self._pbar is not None:
             self._pbar.update(self.training_env.num_envs)
         if time.time() - self._last_ckpt >= self.checkpoint_every_s:
             self.checkpoint()
         return True
+
+    def episodes_and_falls_by_start(self) -> dict[str, tuple[int, int]]:
+        """This rollout's (episodes, falls) per sprint start, for a mixed-start env (else empty)."""
+        return {k: (v[0], v[1]) for k, v in self._by_start.items() if v[0]}
 
     def checkpoint(self) -> None:
         self._save(self.model, self.num_timesteps, self.wall_time_s())
@@ -122,6 +131,9 @@ class TrainingCallback(BaseCallback):
         for key in ("mean_reward", "episode_length", "speed_mps", "fall_rate", "steps_per_s"):
             if row[key] != "":
                 self.logger.record(f"run/{key}", row[key])
+        for start, (episodes, falls) in self.episodes_and_falls_by_start().items():
+            self.logger.record(f"run/fall_rate_{start}_start", round(falls / episodes, 4))
+            self.logger.record(f"run/episodes_{start}_start", episodes)
         if self._pbar is not None:
             self._pbar.set_postfix(rew=row["mean_reward"], len=row["episode_length"], v=row["speed_mps"], sps=row["steps_per_s"], refresh=False)
         self._reset_stats()

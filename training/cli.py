@@ -174,7 +174,7 @@ def _interrupt_once(signum: int, frame: Any) -> None:
     GNU ``timeout`` and job schedulers signal the process and then its whole group, so a second
     SIGTERM arrives while the final checkpoint is being written; it must not abort that write."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    raise KeyboardInterrupt(f"signal {signum}")
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -332,8 +332,8 @@ def main(argv: list[str] | None = None) -> int:
             model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=state is None, tb_log_name="ppo", progress_bar=False)
         else:
             log.info("nothing to do: %d steps done, target %d", model.num_timesteps, ppo_cfg.total_steps)
-    except KeyboardInterrupt:
-        log.info("interrupted at %d steps; writing a final checkpoint", model.num_timesteps)
+    except KeyboardInterrupt as stop:
+        log.info("interrupted (%s) at %d steps; writing a final checkpoint", stop or "SIGINT", model.num_timesteps)
         cb.checkpoint()
     finally:
         venv.close()
