@@ -66,8 +66,10 @@ class RandomizationConfig:
         return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) != getattr(default, f.name)}
 
 
-#: How a sprint episode can start (``SprintConfig.start_mode``).
-SPRINT_START_MODES = ("placed", "keyframe", "mixed")
+#: How a sprint episode can start (``SprintEnv``, ``agent-eval sprint --start``).
+SPRINT_START_MODES = ("placed", "keyframe")
+#: ``SprintConfig.start_mode`` for training: an episode's start, or "mixed" (both, side by side).
+SPRINT_TRAINING_START_MODES = SPRINT_START_MODES + ("mixed",)
 
 
 @dataclass(frozen=True)

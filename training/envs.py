@@ -115,7 +115,7 @@ from agent.worldmodel.rotation import forward_lean_deg
 from agent.worldmodel.zpredictor import LinearZPredictor
 from behaviors.keyframe import SPRINT_START_POSE, pose_vector
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash, engine_version
-from training.config import SPRINT_START_MODES, RandomizationConfig, SprintConfig, StopConfig
+from training.config import SPRINT_START_MODES, SPRINT_TRAINING_START_MODES, RandomizationConfig, SprintConfig, StopConfig
 from training.simloop import CONTROL_PERIOD_CYCLES, SimBatch
 
 if TYPE_CHECKING:
@@ -322,12 +322,12 @@ class _BatchedTaskEnv:
 class SprintEnv(_BatchedTaskEnv):
     """Batched sprint task (see the module docstring)."""
 
-    START_MODES = ("placed", "keyframe")  # "mixed": ``MixedStartSprintEnv`` (``make_batched_env`` picks it)
+    START_MODES = SPRINT_START_MODES  # "mixed": ``MixedStartSprintEnv`` (``make_batched_env`` picks it)
 
     def __init__(self, robot_type: int = 0, num_envs: int = 16, seed: int = 0, cfg: SprintConfig = SprintConfig(),
                  rand: RandomizationConfig = RandomizationConfig(), zpredictor: str = "") -> None:
         if cfg.start_mode not in self.START_MODES:
-            hint = " (a 'mixed' start is MixedStartSprintEnv)" if cfg.start_mode in SPRINT_START_MODES else ""
+            hint = " (a 'mixed' start is MixedStartSprintEnv)" if cfg.start_mode in SPRINT_TRAINING_START_MODES else ""
             raise ValueError(f"SprintConfig.start_mode must be one of {self.START_MODES}, got {cfg.start_mode!r}{hint}")
         self.keyframe_start = cfg.start_mode == "keyframe"
         n_robots = num_envs + (cfg.keyframe_pool or num_envs) if self.keyframe_start else None
@@ -708,7 +708,7 @@ class OnnxBatchPolicy:
 
 # ---------------------------------------------------------------------- factories
 def make_batched_env(task: str, robot_type: int, num_envs: int, seed: int, task_cfg: Any, rand: RandomizationConfig,
-                     zpredictor: str = "") -> _BatchedTaskEnv:
+                     zpredictor: str = "") -> _BatchedTaskEnv | MixedStartSprintEnv:
     """One batched env of ``task`` ("sprint" | "stop"); ``zpredictor``: fitted z-predictor file ("" = leg kinematics)."""
     if task == "sprint":
         if task_cfg.start_mode == "mixed":
@@ -720,7 +720,7 @@ def make_batched_env(task: str, robot_type: int, num_envs: int, seed: int, task_
 
 
 def _factory(task: str, robot_type: int, task_cfg: Any, rand: RandomizationConfig, num_envs: int, seed: int,
-             zpredictor: str = "") -> _BatchedTaskEnv:
+             zpredictor: str = "") -> _BatchedTaskEnv | MixedStartSprintEnv:
     return make_batched_env(task, robot_type, num_envs, seed, task_cfg, rand, zpredictor=zpredictor)
 
 
