@@ -316,4 +316,16 @@ done
 sprint_screen sprint_type4_from164 12.6M keyframe 1000
 $PY -m training.plots runs/sprint_type4_from164 docs/img/sprint_type4_from164_curve.png  # in training
 $PY -m training.plots runs/stop_type4_for12 docs/img/stop_type4_for12_curve.png  # in training
+# session 26: type 4's sprint on the mixed start (placed and keyframe side by side); its stop is in training
+sprint_screen sprint_type4_from164 19.5M placed 1000
+for st in placed keyframe; do sprint_screen sprint_type4_from164 21.7M $st 1000; done
+for m in 23.2M 25.2M 26.1M; do sprint_screen sprint_type4_from164 $m keyframe 200; done
+for st in placed keyframe; do sprint_screen sprint_type4_from164 26.1M $st 1000; done
+$BIN/agent-eval stop --sprint-model runs/sprint_type4_from164/sprint_26.1M.onnx --stop-model models/stop_type4.onnx \
+    --extents 4.0 --episodes-per-extent 100 --seed 7 --workers 2 --no-progress \
+    --out benchmarks/eval_stop_type4_shipped_vs_26.1M_top_seed7.json > /dev/null   # the shipped stop behind it
+$BIN/agent-eval stop --sprint-model runs/sprint_type4_from164/sprint_26.1M.onnx --stop-model runs/stop_type4_for26/stop_1.4M.onnx \
+    --extents 4.0 --episodes-per-extent 100 --seed 7 --workers 2 --no-progress \
+    --out benchmarks/eval_stop_type4_for26_1.4M_vs_26.1M_top_seed7.json > /dev/null   # its own stop (in training)
+$PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png  # in training
 echo done
