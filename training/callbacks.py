@@ -89,13 +89,14 @@ class TrainingCallback(BaseCallback):
             self._lengths.append(int(ep["l"]))
             if "speed_mps" in info:
                 self._speeds.append(float(info["speed_mps"]))
-            self._falls += int(bool(info.get("fell", False)))
+            fell = int(bool(info.get("fell", False)))
+            self._falls += fell
             self._sim_errors += int(bool(info.get("sim_error", False)))
             self._successes += int(bool(info.get("success", False) or info.get("finished", False)))
             if "keyframe_start" in info:
                 counts = self._by_start.setdefault("keyframe" if info["keyframe_start"] else "placed", [0, 0])
                 counts[0] += 1
-                counts[1] += int(bool(info.get("fell", False)))
+                counts[1] += fell
         if self._pbar is not None:
             self._pbar.update(self.training_env.num_envs)
         if time.time() - self._last_ckpt >= self.checkpoint_every_s:
@@ -104,7 +105,7 @@ class TrainingCallback(BaseCallback):
 
     def episodes_and_falls_by_start(self) -> dict[str, tuple[int, int]]:
         """This rollout's (episodes, falls) per sprint start, for a mixed-start env (else empty)."""
-        return {k: (v[0], v[1]) for k, v in self._by_start.items() if v[0]}
+        return {k: (v[0], v[1]) for k, v in self._by_start.items()}
 
     def checkpoint(self) -> None:
         self._save(self.model, self.num_timesteps, self.wall_time_s())
