@@ -6,7 +6,8 @@ For each type with ``models/sprint_type<T>.onnx``: ``agent-eval sprint`` (``--ep
 28 m runs + as many magmaChallenge runs) and, with ``models/stop_type<T>.onnx``, the stop
 sweep (``--stop-per-extent`` episodes per extent of 0.42-1.80 s). Writes
 ``benchmarks/eval_types.json`` and ``benchmarks/eval_types.md``; the training steps and
-wall time come from each model's metadata.
+wall time come from each model's metadata. The rows of types not given in ``--types`` are
+kept from the existing ``--out`` file, so ``--types 4`` re-measures type 4 alone.
 """
 
 from __future__ import annotations
@@ -42,6 +43,16 @@ def _row(t: int, sprint: dict, stop: dict | None, meta: dict, stop_meta: dict | 
     }
 
 
+def _merge(old_path: Path, new_rows: list[dict]) -> list[dict]:
+    """``new_rows`` with the rows of ``old_path`` (if readable) for the types they do not cover, by type."""
+    try:
+        old = json.loads(old_path.read_text())
+    except (OSError, ValueError):
+        old = []
+    done = {r["robot_type"] for r in new_rows}
+    return sorted([r for r in old if r.get("robot_type") not in done] + new_rows, key=lambda r: r["robot_type"])
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--types", type=int, nargs="+", default=[0, 1, 2, 3, 4])
@@ -64,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
                                  args.workers, progress=False)
         rows.append(_row(t, sprint, stop, load_batch_policy(sprint_m, "sprint").metadata.training, stop_meta))
         print(json.dumps(rows[-1]), flush=True)
+    rows = _merge(args.out, rows)
     args.out.write_text(json.dumps(rows, indent=1))
     md = ["| type | sprint PPO steps | sprint falls | magma speed (m/s) | magma falls | mean 28 m-run distance (m) | stop PPO steps | stop falls |",
           "|---|---|---|---|---|---|---|---|"]

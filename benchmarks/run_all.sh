@@ -150,10 +150,10 @@ $PY benchmarks/check_pair.py --sprint-model $S111 --stop-model runs/stop_type0_t
 $PY benchmarks/compare_stops.py --sprint-model models/sprint_type0.onnx --stop-models models/stop_type0.onnx \
     runs/stop_type0_travel/stop_12.56M.onnx runs/stop_type0_travel/stop_14.4M.onnx --episodes 1000 \
     --out benchmarks/compare_stops_type0_s18.json
-$PY benchmarks/compare_stops.py --sprint-model models/sprint_type4.onnx --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
+$PY benchmarks/compare_stops.py --sprint-model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
     runs/stop_type4_travel/stop_1.3M.onnx runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 \
     --out benchmarks/compare_stops_type4_s18.json
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type4.onnx --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type4_travel_3.1M.json || true
 $PY -m training.plots runs/stop_type4_travel docs/img/stop_type4_travel_curve.png
 $PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model runs/stop_type0_travel/stop_12.56M.onnx \
@@ -321,11 +321,22 @@ sprint_screen sprint_type4_from164 19.5M placed 1000
 for st in placed keyframe; do sprint_screen sprint_type4_from164 21.7M $st 1000; done
 for m in 23.2M 25.2M 26.1M; do sprint_screen sprint_type4_from164 $m keyframe 200; done
 for st in placed keyframe; do sprint_screen sprint_type4_from164 26.1M $st 1000; done
-$BIN/agent-eval stop --sprint-model runs/sprint_type4_from164/sprint_26.1M.onnx --stop-model models/stop_type4.onnx \
+$BIN/agent-eval stop --sprint-model runs/sprint_type4_from164/sprint_26.1M.onnx --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
     --extents 4.0 --episodes-per-extent 100 --seed 7 --workers 2 --no-progress \
-    --out benchmarks/eval_stop_type4_shipped_vs_26.1M_top_seed7.json > /dev/null   # the shipped stop behind it
+    --out benchmarks/eval_stop_type4_shipped_vs_26.1M_top_seed7.json > /dev/null   # the stop shipped in sessions 19-26 behind it
 $BIN/agent-eval stop --sprint-model runs/sprint_type4_from164/sprint_26.1M.onnx --stop-model runs/stop_type4_for26/stop_1.4M.onnx \
     --extents 4.0 --episodes-per-extent 100 --seed 7 --workers 2 --no-progress \
     --out benchmarks/eval_stop_type4_for26_1.4M_vs_26.1M_top_seed7.json > /dev/null   # its own stop (in training)
-$PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png  # in training
+# session 27: type 4 ships runs/sprint_type4_from164/sprint_26.1M.onnx with runs/stop_type4_for26/stop_4.0M.onnx
+S261=runs/sprint_type4_from164/sprint_26.1M.onnx
+for m in 4.0M 7.0M; do
+  $PY benchmarks/check_pair.py --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_$m.onnx --sprint-episodes 0 \
+      --out benchmarks/check_pair_type4_from164_26.1M_for26_$m.json || true  # 7.0M fails: 1/10 sprint demos fall
+  $BIN/agent-eval stop --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_$m.onnx --extents 4.0 \
+      --episodes-per-extent 500 --seed 1 --workers 2 --no-progress \
+      --out benchmarks/eval_stop_type4_for26_${m}_vs_26.1M_top500_seed1.json > /dev/null
+  sweep720 4 for26_$m runs/stop_type4_for26/stop_$m.onnx s27 $S261
+done
+$PY benchmarks/eval_types.py --types 4 --episodes 100 --stop-per-extent 10 > /dev/null
+$PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
 echo done
