@@ -339,4 +339,6 @@ for m in 4.0M 7.0M; do
 done
 $PY benchmarks/eval_types.py --types 4 --episodes 100 --stop-per-extent 10 > /dev/null
 $PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
+sprint_screen sprint_type0_std09 169.3M placed 200   # type 0's sprint after an action-std reset to 0.09 (in training)
+$PY -m training.plots runs/sprint_type0_std09 docs/img/sprint_type0_std09_curve.png  # in training
 echo done
