@@ -314,7 +314,7 @@ for m in 11.9M 12.6M 14.5M 16.3M; do
   for st in placed keyframe; do sprint_screen sprint_type4_from164 $m $st 200; done
 done
 sprint_screen sprint_type4_from164 12.6M keyframe 1000
-$PY -m training.plots runs/sprint_type4_from164 docs/img/sprint_type4_from164_curve.png  # in training
+$PY -m training.plots runs/sprint_type4_from164 docs/img/sprint_type4_from164_curve.png  # shipped in session 27 at 26.07M
 $PY -m training.plots runs/stop_type4_for12 docs/img/stop_type4_for12_curve.png  # in training
 # session 26: type 4's sprint on the mixed start (placed and keyframe side by side); its stop is in training
 sprint_screen sprint_type4_from164 19.5M placed 1000
@@ -337,7 +337,6 @@ for m in 4.0M 7.0M; do
       --out benchmarks/eval_stop_type4_for26_${m}_vs_26.1M_top500_seed1.json > /dev/null
   sweep720 4 for26_$m runs/stop_type4_for26/stop_$m.onnx s27 $S261
 done
-$PY benchmarks/eval_types.py --types 4 --episodes 100 --stop-per-extent 10 > /dev/null
 $PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
 sprint_screen sprint_type0_std09 169.3M placed 200   # type 0's sprint after an action-std reset to 0.09 (in training)
 $PY -m training.plots runs/sprint_type0_std09 docs/img/sprint_type0_std09_curve.png  # in training
