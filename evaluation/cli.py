@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
+import sys
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -148,7 +150,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text + "\n")
-    print(text if args.json else _brief(result, args.cmd))
+    try:
+        print(text if args.json else _brief(result, args.cmd), flush=True)
+    except BrokenPipeError:  # the reader (e.g. ``| head``) left early; the result is in --out when asked for
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
     return 0
 
 

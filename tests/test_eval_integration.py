@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -95,6 +96,23 @@ def test_cli_rejects_a_stop_model_as_sprint(models, capsys):
     from evaluation.cli import main
 
     assert main(["sprint", "--model", str(models["stop"]), "--episodes", "1", "--no-progress"]) == 1
+
+
+def test_cli_output_into_a_closed_pipe_keeps_the_result_and_exits_quietly(models, tmp_path):
+    """``agent-eval ... | head -1`` must not end in a BrokenPipeError traceback; --out is written first."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "r.json"
+    cmd = [sys.executable, "-m", "evaluation.cli", "sprint", "--model", str(models["random"]), "--episodes", "1",
+           "--magma-episodes", "1", "--workers", "1", "--max-time-s", "1", "--json", "--no-progress", "--out", str(out)]
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before the result is printed
+    proc = subprocess.run(cmd, stdout=w, stderr=subprocess.PIPE, text=True, timeout=120)
+    os.close(w)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
+    assert json.loads(out.read_text())["episodes"] == 1
 
 
 def test_external_server_path_uses_mypos(models):
