@@ -176,6 +176,10 @@ sprint_screen() {  # sprint_screen RUN EXPORT START EPISODES: runs/RUN/sprint_EX
   $BIN/agent-eval sprint --model runs/$1/sprint_$2.onnx --episodes $4 --seed 0 --start $3 $EV \
       --out benchmarks/eval_${1}_${2}_${3}_${4}_seed0.json > /dev/null
 }
+stop_top() {  # stop_top SPRINT_MODEL STOP_MODEL EPISODES SEED NAME: hand-overs at 4.0 s -> benchmarks/NAME.json
+  $BIN/agent-eval stop --sprint-model $1 --stop-model $2 --extents 4.0 --episodes-per-extent $3 --seed $4 \
+      --workers 2 --no-progress --out benchmarks/$5.json > /dev/null
+}
 sweep720() {  # sweep720 TYPE NAME STOP_MODEL SESSION SPRINT_MODEL
   $BIN/agent-eval stop --sprint-model $5 --stop-model $3 --extents 0.42:1.80:0.06 \
       --episodes-per-extent 30 --seed 3 --workers 2 --no-progress --out benchmarks/eval_stop_type${1}_${2}_${4}_sweep720.json > /dev/null
@@ -332,9 +336,7 @@ S261=runs/sprint_type4_from164/sprint_26.1M.onnx
 for m in 4.0M 7.0M; do
   $PY benchmarks/check_pair.py --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_$m.onnx --sprint-episodes 0 \
       --out benchmarks/check_pair_type4_from164_26.1M_for26_$m.json || true  # 7.0M fails: 1/10 sprint demos fall
-  $BIN/agent-eval stop --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_$m.onnx --extents 4.0 \
-      --episodes-per-extent 500 --seed 1 --workers 2 --no-progress \
-      --out benchmarks/eval_stop_type4_for26_${m}_vs_26.1M_top500_seed1.json > /dev/null
+  stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 500 1 eval_stop_type4_for26_${m}_vs_26.1M_top500_seed1
   sweep720 4 for26_$m runs/stop_type4_for26/stop_$m.onnx s27 $S261
 done
 sprint_screen sprint_type0_std09 169.3M placed 200   # type 0's sprint after an action-std reset to 0.09
@@ -344,38 +346,29 @@ sprint_screen sprint_type0_std09 174.1M placed 200
 sprint_screen sprint_type0_std09 177.5M placed 200
 sprint_screen sprint_type0_std09 177.5M placed 1000
 sprint_screen sprint_type0_std09 177.5M keyframe 1000
-$BIN/agent-eval stop --sprint-model $S177 --stop-model runs/stop_type0_for153/stop_2.9M.onnx --extents 4.0 \
-    --episodes-per-extent 100 --seed 7 $EV --out benchmarks/eval_stop_type0_shipped_vs_std09_177.5M_top_seed7.json > /dev/null
+stop_top $S177 runs/stop_type0_for153/stop_2.9M.onnx 100 7 eval_stop_type0_shipped_vs_std09_177.5M_top_seed7
 $PY benchmarks/check_pair.py --sprint-model $S177 --stop-model runs/stop_type0_for153/stop_2.9M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_std09_177.5M_shipped_stop.json
-$BIN/agent-eval stop --sprint-model $S177 --stop-model runs/stop_type0_for153/stop_2.9M.onnx --extents 4.0 \
-    --episodes-per-extent 500 --seed 1 $EV --out benchmarks/eval_stop_type0_shipped_vs_std09_177.5M_top500_seed1.json > /dev/null
+stop_top $S177 runs/stop_type0_for153/stop_2.9M.onnx 500 1 eval_stop_type0_shipped_vs_std09_177.5M_top500_seed1
 sweep720 0 for153_2.9M runs/stop_type0_for153/stop_2.9M.onnx s28 $S177
 for t in 10 12 15 18 19 21; do  # the demo stops and stands whenever the clock runs out
   echo "--seconds $t"; $BIN/agent --behavior sprint --seconds $t 2>&1 | grep -E "distance|behaviours"
 done > benchmarks/demo_sprint_seconds.txt
 P177=runs/stop_type0_for177/stop_1.4M.onnx   # the stop fine-tuned against it (not shipped: 1/10 target demos fall)
-for sd in 7 0; do
-  $BIN/agent-eval stop --sprint-model $S177 --stop-model $P177 --extents 4.0 --episodes-per-extent 100 --seed $sd $EV \
-      --out benchmarks/eval_stop_type0_for177_1.4M_vs_177.5M_top_seed$sd.json > /dev/null
-done
-$BIN/agent-eval stop --sprint-model $S177 --stop-model $P177 --extents 4.0 --episodes-per-extent 500 --seed 1 $EV \
-    --out benchmarks/eval_stop_type0_for177_1.4M_vs_177.5M_top500_seed1.json > /dev/null
+for sd in 7 0; do stop_top $S177 $P177 100 $sd eval_stop_type0_for177_1.4M_vs_177.5M_top_seed$sd; done
+stop_top $S177 $P177 500 1 eval_stop_type0_for177_1.4M_vs_177.5M_top500_seed1
 $PY benchmarks/check_pair.py --sprint-model $S177 --stop-model $P177 --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_std09_177.5M_for177_1.4M.json || true
 $PY -m training.plots runs/stop_type0_for177 docs/img/stop_type0_for177_curve.png
 $PY -m training.plots runs/sprint_type0_std09 docs/img/sprint_type0_std09_curve.png
 # session 28: type 4's stop resumed 7.01M -> 10.14M at focus_prob 0.35 (not shipped: 3/100 with seed 7, 2 of them sprint falls)
 for m in 8.2M 9.2M 10.0M; do
-  $BIN/agent-eval stop --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_$m.onnx --extents 4.0 \
-      --episodes-per-extent 100 --seed 7 $EV --out benchmarks/eval_stop_type4_for26_${m}_vs_26.1M_top_seed7.json > /dev/null
+  stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 100 7 eval_stop_type4_for26_${m}_vs_26.1M_top_seed7
 done
 for m in 8.2M 9.2M; do
-  $BIN/agent-eval stop --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_$m.onnx --extents 4.0 \
-      --episodes-per-extent 500 --seed 1 $EV --out benchmarks/eval_stop_type4_for26_${m}_vs_26.1M_top500_seed1.json > /dev/null
+  stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 500 1 eval_stop_type4_for26_${m}_vs_26.1M_top500_seed1
   sweep720 4 for26_$m runs/stop_type4_for26/stop_$m.onnx s28 $S261
 done
-$BIN/agent-eval stop --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_9.2M.onnx --extents 4.0 \
-    --episodes-per-extent 100 --seed 0 $EV --out benchmarks/eval_stop_type4_for26_9.2M_vs_26.1M_top_seed0.json > /dev/null
+stop_top $S261 runs/stop_type4_for26/stop_9.2M.onnx 100 0 eval_stop_type4_for26_9.2M_vs_26.1M_top_seed0
 $PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
 echo done
