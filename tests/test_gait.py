@@ -161,3 +161,23 @@ def test_agent_train_stop_init_pose_clones_the_hold_the_pose_teacher(tmp_path) -
     info = read_state(out)["init_clone"]
     assert info["teacher"] == "stop pose" and info["samples"] == 400
     assert info["action_mse"] < 0.01  # one constant action: learnt almost exactly
+
+
+def test_gait_search_fix_holds_a_parameter_and_a_resume_must_name_it(tmp_path) -> None:
+    import json
+
+    from training.gait_search import main, parse_fixed
+
+    out = tmp_path / "g"
+    args = ["--out", str(out), "--generations", "1", "--popsize", "4", "--repeats", "1", "--episode-s", "0.6",
+            "--workers", "0", "--sigma", "0.5"]
+    assert main(args + ["--fix", "freq_hz=4.25"]) == 0
+    best = json.loads((out / "best.json").read_text())
+    assert best["fixed"] == {"freq_hz": 4.25} and best["params"]["freq_hz"] == 4.25
+    assert len(json.loads((out / "state.json").read_text())["mean"]) == len(PARAM_NAMES) - 1
+    with pytest.raises(SystemExit):  # the state searches 19 parameters, this command 20
+        main(args + ["--resume"])
+    with pytest.raises(ValueError, match="freq"):
+        parse_fixed(["freq=4"])
+    with pytest.raises(ValueError, match="not a number"):
+        parse_fixed(["freq_hz=fast"])

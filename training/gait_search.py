@@ -3,6 +3,7 @@
     python -m training.gait_search --out runs/gait_type0 --generations 150
     python -m training.gait_search --out runs/gait_type0 --resume      # continue
     python -m training.gait_search --out runs/gait_type0_20s --init runs/gait_type0/best.json --episode-s 20 --sigma 0.15
+    python -m training.gait_search --out runs/gait_type0_f4 --fix freq_hz=4.0   # search the others at a set cadence
 
 Every candidate runs ``--repeats`` episodes of the sprint env (``training.envs.SprintEnv``:
 the agent's world model, action mapping, delay and noise in the loop, placed start) for
@@ -12,7 +13,9 @@ the agent's world model, action mapping, delay and noise in the loop, placed sta
 
 averaged over the repeats. Writes ``search.csv`` (one row per generation), ``state.json``
 (CMA-ES state, to resume) and ``best.json`` (the best mean gait so far, re-evaluated on
-``--repeats`` fresh episodes each generation).
+``--repeats`` fresh episodes each generation). ``--fix NAME=VALUE`` (repeatable) holds a
+parameter at a value and searches the others (``best.json`` lists them under ``fixed``;
+a resume must name the same ones).
 """
 
 from __future__ import annotations
@@ -102,12 +105,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--action-noise", type=float, default=0.0, help="std of Gaussian noise on the executed actions (x units)")
     p.add_argument("--init", type=Path, default=None, help="start from the gait of this best.json (new search)")
     p.add_argument("--randomize", default="", help="JSON of RandomizationConfig fields for the evaluation episodes")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help=f"hold a gait parameter at a value (repeatable); names: {', '.join(PARAM_NAMES)}")
     return p
+
+
+def parse_fixed(specs: list[str]) -> dict[str, float]:
+    """``["freq_hz=4.0", ...]`` -> {name: value}; unknown names and bad numbers raise ValueError."""
+    out: dict[str, float] = {}
+    for spec in specs:
+        name, sep, value = spec.partition("=")
+        if not sep or name not in PARAM_NAMES:
+            raise ValueError(f"--fix {spec!r}: expected NAME=VALUE with NAME one of {', '.join(PARAM_NAMES)}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--fix {spec!r}: {value!r} is not a number") from None
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run (or resume) the CMA-ES gait search; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        fixed = parse_fixed(args.fix)
+    except ValueError as e:
+        parser.error(str(e))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     args.out.mkdir(parents=True, exist_ok=True)
     x0, scale = initial_params(), param_scales()
@@ -115,11 +139,18 @@ def main(argv: list[str] | None = None) -> int:
         from training.clone import load_gait_params
 
         x0 = load_gait_params(args.init)
-    es = CMAES(np.zeros_like(x0), args.sigma, popsize=args.popsize, seed=args.seed)
+    free = np.array([n not in fixed for n in PARAM_NAMES])
+    for name, value in fixed.items():
+        x0[PARAM_NAMES.index(name)] = value
+    es = CMAES(np.zeros(int(free.sum())), args.sigma, popsize=args.popsize, seed=args.seed)
     state_file, csv_file, best_file = args.out / "state.json", args.out / "search.csv", args.out / "best.json"
     best = {"fitness": -np.inf}
     if args.resume and state_file.exists():
-        es.load_state(json.loads(state_file.read_text()))
+        state = json.loads(state_file.read_text())
+        if len(state["mean"]) != es.mean.size:
+            parser.error(f"{state_file} searches {len(state['mean'])} parameters, this command {es.mean.size}: "
+                         "resume with the --fix options the search started with")
+        es.load_state(state)
         if best_file.exists():
             best = json.loads(best_file.read_text())
         log.info("resumed at generation %d (best %.3f)", es.generation, best["fitness"])
@@ -140,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             for _ in range(args.generations):
                 z = es.ask()
-                cand = np.vstack([z, es.mean[None]])
+                cand = np.zeros((es.lam + 1, x0.size))
+                cand[:, free] = np.vstack([z, es.mean[None]])
                 params = x0 + cand * scale
                 rows = np.repeat(params, args.repeats, axis=0)
                 rows = np.vstack([rows, np.repeat(params[-1:], n_envs - n_rows, axis=0)])
@@ -158,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
                 if f[-1] > best["fitness"]:
                     best = {"fitness": float(f[-1]), "generation": es.generation, "params": dict(zip(PARAM_NAMES, params[-1].tolist())),
                             "episode_s": args.episode_s, "repeats": args.repeats, "action_noise": args.action_noise, "robot_type": args.robot_type,
-                            "dx_m": stats["dx"], "dy_m": stats["dy"], "falls": stats["fell"], "weights": asdict(w)}
+                            "dx_m": stats["dx"], "dy_m": stats["dy"], "falls": stats["fell"], "weights": asdict(w), "fixed": fixed}
                     best_file.write_text(json.dumps(best, indent=1))
                 state_file.write_text(json.dumps(es.state()))
         except KeyboardInterrupt:
