@@ -18,6 +18,7 @@ $BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --worker
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --episodes-per-extent 20 --workers 2 --plots docs/img/eval --out benchmarks/eval_stop_type0.json \
     --no-progress > /dev/null
+$PY benchmarks/gait_limits.py --models models/sprint_type{0,1,2,3,4}.onnx --out benchmarks/gait_limits_types.json > /dev/null
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --extents 2.0,2.5,3.0,3.5,4.0,4.5,5.0 --episodes-per-extent 20 --workers 2 --out benchmarks/eval_stop_type0_long.json \
     --no-progress > /dev/null                                                                     # past the paper's sweep
@@ -371,4 +372,11 @@ for m in 8.2M 9.2M; do
 done
 stop_top $S261 runs/stop_type4_for26/stop_9.2M.onnx 100 0 eval_stop_type4_for26_9.2M_vs_26.1M_top_seed0
 $PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
+# session 29: where the sprint's speed comes from (cadence, stride, joints at the speed clamp) along type 0's lineage
+$PY benchmarks/gait_limits.py --models runs/sprint_type0_rand/sprint_for_stop.onnx runs/sprint_type0_explore/sprint_{49.5M,90.5M}.onnx \
+    runs/sprint_type0_more/sprint_128.9M.onnx runs/sprint_type0_fp10/sprint_153.4M.onnx $S177 \
+    --out benchmarks/gait_limits_type0_lineage.json > /dev/null
+for m in 3.6M 4.4M 5.2M; do  # runs/stop_type0_for177 resumed (to 4.53M as before, then lr 3e-5, clip 0.1, focus 0.7)
+  for sd in 7 0; do stop_top $S177 runs/stop_type0_for177/stop_$m.onnx 100 $sd eval_stop_type0_for177_${m}_vs_177.5M_top_seed$sd; done
+done
 echo done

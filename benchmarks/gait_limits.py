@@ -1,0 +1,160 @@
+"""Where a sprint policy meets the robot's limits: joint speed clamp, motor torque, cadence.
+
+    .venv/bin/python benchmarks/gait_limits.py --models models/sprint_type0.onnx [MORE.onnx ...] \
+        [--episodes 8] [--seconds 12] [--steady-from 4] --out benchmarks/gait_limits_type0.json
+
+For each model, runs ``--episodes`` deterministic sprint episodes from the placed start on the embedded
+simulator (no randomisation, the evaluation's setup) and, over the steady part of the run
+(``--steady-from`` s to ``--seconds`` s), measures per server cycle (0.02 s):
+
+* ``at_speed_clamp``: the fraction of cycles in which a joint's command sits at the
+  server's speed clamp (351.77 deg/s = 6.1395 rad/s, ``JointMaxSpeed1``);
+* ``blocked``: the fraction in which the joint's motion missed its command by more than
+  0.5 rad/s (the 10 N*m motor limit, or the joint's range stop; a velocity motor within
+  its torque limit moves by exactly command x cycle);
+* the joint's range of motion (deg) and mean |command| (rad/s);
+* the gait: steady speed (m/s), cadence (full gait cycles per second, from the left hip
+  pitch), stride (m per gait cycle = speed / cadence) and the flight fraction (cycles with
+  no foot force sensor in contact).
+
+A joint swinging between two angles at the clamp covers at most 2 x 351.77 deg/s of
+range per gait cycle and second, so a gait bound by the clamp can only get faster with a
+longer stride per degree of hip swing (flight, pushing off) -- the question this answers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaluation.evaluate import json_safe
+from evaluation.policy import load_batch_policy
+
+CYCLE_S = 0.02
+BLOCKED_RAD_S = 0.5  # command - achieved speed above which a joint counts as held back
+CLAMP_TOL_RAD_S = 1e-2  # commands travel with 2 decimals of deg/s precision at most
+
+
+class CycleLog:
+    """Records, once per server cycle, the applied commands, joint angles, torso x and foot contact."""
+
+    def __init__(self, world: Any) -> None:
+        self.world = world
+        self._orig = world.perceive
+        self._last_cycle = -1
+        self.cmd_rad_s: list[np.ndarray] = []
+        self.joint_deg: list[np.ndarray] = []
+        self.x_m: list[np.ndarray] = []
+        self.contact: list[np.ndarray] = []
+        world.perceive = self._perceive
+
+    def _perceive(self, *args: Any, **kwargs: Any) -> Any:
+        p = self._orig(*args, **kwargs)
+        w = self.world
+        sample = (w.joint_speed_commands(), w.joint_deg().copy(), w.torso_pos_m()[:, 0].copy(),
+                  np.asarray(p.force_contact, bool).any(axis=1))
+        if w.cycle == self._last_cycle and self.cmd_rad_s:  # a placement's second perception
+            self.cmd_rad_s[-1], self.joint_deg[-1], self.x_m[-1], self.contact[-1] = sample
+        else:
+            for lst, v in zip((self.cmd_rad_s, self.joint_deg, self.x_m, self.contact), sample):
+                lst.append(v)
+        self._last_cycle = w.cycle
+        return p
+
+    def detach(self) -> None:
+        self.world.perceive = self._orig
+
+
+def cadence_hz(angle_deg: np.ndarray) -> float:
+    """Gait cycles per second of one joint's angle series (one sample per cycle): upward
+    crossings of its mean, timed to a fraction of a cycle by linear interpolation."""
+    a = angle_deg - angle_deg.mean()
+    k = np.flatnonzero((a[:-1] < 0) & (a[1:] >= 0))
+    if k.size < 2:
+        return 0.0
+    t = (k + a[k] / (a[k] - a[k + 1])) * CYCLE_S
+    return float((k.size - 1) / (t[-1] - t[0]))
+
+
+def measure(model: str, episodes: int, seconds: float, steady_from_s: float, seed: int = 0) -> dict[str, Any]:
+    """Run the episodes and return the figures described in the module docstring."""
+    from training.config import RandomizationConfig, SprintConfig
+    from training.envs import SprintEnv
+
+    policy = load_batch_policy(model, behavior="sprint")
+    meta = policy.metadata
+    cfg = SprintConfig(fall_z_m=-math.inf, finish_x_m=math.inf, time_limit_s=seconds + 10.0)
+    env = SprintEnv(meta.robot_type, episodes, seed, cfg, RandomizationConfig())
+    env.sim.orientation_bias_deg = meta.orientation_bias_deg
+    w = env.sim.world
+    names = list(w.layout.joint_names)
+    max_rad_s = np.array([w.specs[0].joint(n).max_speed_rad_s for n in names])
+    obs = env.reset(seed=seed)
+    log = CycleLog(w)
+    for _ in range(int(round(seconds / (3 * CYCLE_S)))):
+        obs = env.step(policy(obs))[0]
+    log.detach()
+    env.close()
+    cmd, q, x, contact = (np.array(v) for v in (log.cmd_rad_s, log.joint_deg, log.x_m, log.contact))
+    a = int(round(steady_from_s / CYCLE_S))
+    achieved = np.radians(np.diff(q[a - 1:], axis=0)) / CYCLE_S  # motion during each steady cycle
+    cmd, q, x, contact = cmd[a:], q[a:], x[a:], contact[a:]
+    clamp = np.abs(np.abs(cmd) - max_rad_s) < CLAMP_TOL_RAD_S
+    blocked = np.abs(achieved - cmd) > BLOCKED_RAD_S
+    span_s = (len(x) - 1) * CYCLE_S
+    speed = (x[-1] - x[0]) / span_s
+    hip = q[:, :, names.index("llj3")]
+    hip = hip - hip.mean(axis=0)
+    cadence = np.array([cadence_hz(hip[:, i]) for i in range(hip.shape[1])])
+    joints = {}
+    for c, n in enumerate(names):
+        if not (np.abs(cmd[:, :, c]) > 0.05).any():
+            continue  # head keep-alive, unused joints
+        joints[n] = {"at_speed_clamp": float(clamp[:, :, c].mean()), "blocked": float(blocked[:, :, c].mean()),
+                     "mean_abs_cmd_rad_s": float(np.abs(cmd[:, :, c]).mean()),
+                     "range_deg": [float(q[:, :, c].min()), float(q[:, :, c].max())]}
+    return {
+        "model": model, "robot_type": meta.robot_type, "episodes": episodes, "seed": seed,
+        "steady_window_s": [steady_from_s, seconds], "speed_clamp_rad_s": float(max_rad_s.max()),
+        "speed_mps": float(np.median(speed)), "cadence_hz": float(np.median(cadence)),
+        "stride_m": float(np.median(speed / np.maximum(cadence, 1e-9))),
+        "flight_fraction": float((~contact).mean()),
+        "joints": joints,
+        "leg_pitch_at_clamp": float(np.mean([joints[n]["at_speed_clamp"] for n in joints if n[-1] in "345" and "lj" in n])),
+    }
+
+
+def report(r: dict[str, Any]) -> None:
+    """Print one ``measure`` result: the gait line, then one line per joint."""
+    print(f"{r['model']}: {r['speed_mps']:.2f} m/s = cadence {r['cadence_hz']:.2f} Hz x stride {r['stride_m']:.3f} m; "
+          f"flight {100 * r['flight_fraction']:.1f} % of cycles; leg pitch joints at the speed clamp "
+          f"{100 * r['leg_pitch_at_clamp']:.0f} % of cycles")
+    print(f"{'joint':6s} {'clamp %':>8s} {'blocked %':>9s} {'|cmd| rad/s':>11s} {'range deg':>16s}")
+    for n, j in r["joints"].items():
+        print(f"{n:6s} {100 * j['at_speed_clamp']:8.1f} {100 * j['blocked']:9.1f} {j['mean_abs_cmd_rad_s']:11.2f} "
+              f"{j['range_deg'][0]:8.1f} {j['range_deg'][1]:7.1f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--models", nargs="+", required=True)
+    ap.add_argument("--episodes", type=int, default=8)
+    ap.add_argument("--seconds", type=float, default=12.0)
+    ap.add_argument("--steady-from", type=float, default=4.0, help="start of the steady window, s")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args()
+    results = [measure(m, args.episodes, args.seconds, args.steady_from, args.seed) for m in args.models]
+    for r in results:
+        report(r)
+    if args.out:
+        args.out.write_text(json.dumps(json_safe({"runs": results}), indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,39 @@
+"""``benchmarks/gait_limits.py``: cadence timing and the joint-limit figures on the shipped sprint."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _gait_limits():
+    spec = importlib.util.spec_from_file_location("gait_limits", ROOT / "benchmarks" / "gait_limits.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_cadence_is_timed_between_samples() -> None:
+    g = _gait_limits()
+    t = np.arange(400) * g.CYCLE_S  # 8 s at 50 Hz
+    for f in (2.78, 3.25, 10.0 / 3.0, 4.17):
+        assert g.cadence_hz(40.0 + 25.0 * np.sin(2 * np.pi * f * t + 0.3)) == pytest.approx(f, abs=2e-3)
+    assert g.cadence_hz(np.ones(50)) == 0.0
+
+
+def test_shipped_sprint_runs_at_the_speed_clamp_at_five_policy_steps_per_gait_cycle() -> None:
+    g = _gait_limits()
+    r = g.measure(str(ROOT / "models" / "sprint_type0.onnx"), episodes=2, seconds=7.0, steady_from_s=3.0)
+    assert 1.5 < r["speed_mps"] < 2.5
+    assert r["cadence_hz"] == pytest.approx(1.0 / (5 * 3 * g.CYCLE_S), abs=0.05)
+    assert r["stride_m"] == pytest.approx(r["speed_mps"] / r["cadence_hz"], rel=0.02)  # medians of per-run values
+    assert 0.0 < r["flight_fraction"] < 1.0
+    hip = r["joints"]["llj3"]
+    assert hip["at_speed_clamp"] > 0.3  # hips swing at 351.77 deg/s much of the time
+    assert r["speed_clamp_rad_s"] == pytest.approx(np.radians(351.77), abs=1e-3)
+    assert "hj2" not in r["joints"]  # the head only gets its keep-alive
