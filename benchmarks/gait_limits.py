@@ -8,18 +8,24 @@ simulator (no randomisation, the evaluation's setup) and, over the steady part o
 (``--steady-from`` s to ``--seconds`` s), measures per server cycle (0.02 s):
 
 * ``at_speed_clamp``: the fraction of cycles in which a joint's command sits at the
-  server's speed clamp (351.77 deg/s = 6.1395 rad/s, ``JointMaxSpeed1``);
+  server's speed clamp (``speed_clamp_rad_s``: 351.77 deg/s = 6.1395 rad/s, ``JointMaxSpeed1``,
+  for all joints but some types' ankles);
 * ``blocked``: the fraction in which the joint's motion missed its command by more than
   0.5 rad/s (the 10 N*m motor limit, or the joint's range stop; a velocity motor within
   its torque limit moves by exactly command x cycle);
-* the joint's range of motion (deg) and mean |command| (rad/s);
+* ``mean_abs_cmd_rad_s`` / ``mean_abs_speed_rad_s``: mean |command| and |achieved speed|;
+  ``swing_deg``: the median peak-to-peak swing per gait cycle; ``range_deg``: the extremes
+  over all runs and cycles;
+* ``leg_pitch_at_clamp``: ``at_speed_clamp`` averaged over both legs' hip, knee and ankle pitch;
 * the gait: steady speed (m/s), cadence (full gait cycles per second, from the left hip
   pitch), stride (m per gait cycle = speed / cadence) and the flight fraction (cycles with
   no foot force sensor in contact).
 
-A joint swinging between two angles at the clamp covers at most 2 x 351.77 deg/s of
-range per gait cycle and second, so a gait bound by the clamp can only get faster with a
-longer stride per degree of hip swing (flight, pushing off) -- the question this answers.
+Runs that fall or are reset inside the window are left out and counted (``runs_left_out``). A joint that
+swings ``S`` deg per half cycle covers ``2 S`` deg per cycle, so at cadence ``f`` its mean
+speed is ``2 S f`` <= 351.77 deg/s: near the clamp, speed = stride / S x S f <= stride per
+degree of swing x 176 deg/s, and a faster gait needs more ground per degree of hip swing
+(flight, push-off) rather than a higher cadence -- the question this answers.
 """
 
 from __future__ import annotations
@@ -32,12 +38,13 @@ from typing import Any
 
 import numpy as np
 
+from agent.constants import CYCLE_S
 from evaluation.evaluate import json_safe
+from evaluation.metrics import is_fallen
 from evaluation.policy import load_batch_policy
 
-CYCLE_S = 0.02
-BLOCKED_RAD_S = 0.5  # command - achieved speed above which a joint counts as held back
-CLAMP_TOL_RAD_S = 1e-2  # commands travel with 2 decimals of deg/s precision at most
+BLOCKED_RAD_S = 0.5  # |command - achieved speed| above which a joint counts as held back, rad/s
+CLAMP_TOL_RAD_S = 1e-4  # commands travel rounded to 4 decimals of rad/s
 
 
 class CycleLog:
@@ -51,22 +58,27 @@ class CycleLog:
         self.joint_deg: list[np.ndarray] = []
         self.x_m: list[np.ndarray] = []
         self.contact: list[np.ndarray] = []
+        self.fell: list[np.ndarray] = []
         world.perceive = self._perceive
 
     def _perceive(self, *args: Any, **kwargs: Any) -> Any:
         p = self._orig(*args, **kwargs)
         w = self.world
-        sample = (w.joint_speed_commands(), w.joint_deg().copy(), w.torso_pos_m()[:, 0].copy(),
-                  np.asarray(p.force_contact, bool).any(axis=1))
+        pos = w.torso_pos_m()
+        sample = (w.joint_speed_commands(), w.joint_deg().copy(), pos[:, 0].copy(),
+                  np.asarray(p.force_contact, bool).any(axis=1), is_fallen(pos[:, 2], w.torso_rotation()[:, 2, 2]))
+        lists = (self.cmd_rad_s, self.joint_deg, self.x_m, self.contact, self.fell)
         if w.cycle == self._last_cycle and self.cmd_rad_s:  # a placement's second perception
-            self.cmd_rad_s[-1], self.joint_deg[-1], self.x_m[-1], self.contact[-1] = sample
+            for lst, v in zip(lists, sample):
+                lst[-1] = v
         else:
-            for lst, v in zip((self.cmd_rad_s, self.joint_deg, self.x_m, self.contact), sample):
+            for lst, v in zip(lists, sample):
                 lst.append(v)
         self._last_cycle = w.cycle
         return p
 
     def detach(self) -> None:
+        """Give the World its own ``perceive`` back."""
         self.world.perceive = self._orig
 
 
@@ -81,11 +93,28 @@ def cadence_hz(angle_deg: np.ndarray) -> float:
     return float((k.size - 1) / (t[-1] - t[0]))
 
 
-def measure(model: str, episodes: int, seconds: float, steady_from_s: float, seed: int = 0) -> dict[str, Any]:
-    """Run the episodes and return the figures described in the module docstring."""
-    from training.config import RandomizationConfig, SprintConfig
-    from training.envs import SprintEnv
+def swing_deg(angle_deg: np.ndarray) -> float:
+    """Median peak-to-peak swing of one joint's angle series over its gait cycles (deg): the
+    series is cut at the upward crossings of its mean; 0 with fewer than two cycles."""
+    a = angle_deg - angle_deg.mean()
+    k = np.flatnonzero((a[:-1] < 0) & (a[1:] >= 0)) + 1
+    if k.size < 3:
+        return 0.0
+    return float(np.median([np.ptp(angle_deg[b:e]) for b, e in zip(k[:-1], k[1:])]))
 
+
+def measure(model: str, episodes: int, seconds: float, steady_from_s: float, seed: int = 0) -> dict[str, Any]:
+    """Run the episodes and return the figures described in the module docstring.
+
+    Runs that fall (torso z < 0.25 m or up-vector z < 0.6) or are reset inside the window are
+    left out (``runs_left_out``); RuntimeError if that is all of them, ValueError for a steady
+    window outside (0, ``seconds`` - 1 s)."""
+    from training.config import RandomizationConfig, SprintConfig
+    from training.envs import STEP_S, SprintEnv
+
+    if not CYCLE_S <= steady_from_s < seconds - 1.0:
+        raise ValueError(f"the steady window must start at >= {CYCLE_S} s and end >= 1 s before {seconds} s, "
+                         f"got {steady_from_s} s")
     policy = load_batch_policy(model, behavior="sprint")
     meta = policy.metadata
     cfg = SprintConfig(fall_z_m=-math.inf, finish_x_m=math.inf, time_limit_s=seconds + 10.0)
@@ -96,31 +125,44 @@ def measure(model: str, episodes: int, seconds: float, steady_from_s: float, see
     max_rad_s = np.array([w.specs[0].joint(n).max_speed_rad_s for n in names])
     obs = env.reset(seed=seed)
     log = CycleLog(w)
-    for _ in range(int(round(seconds / (3 * CYCLE_S)))):
-        obs = env.step(policy(obs))[0]
-    log.detach()
-    env.close()
-    cmd, q, x, contact = (np.array(v) for v in (log.cmd_rad_s, log.joint_deg, log.x_m, log.contact))
+    ended = np.zeros(episodes, bool)
+    try:
+        for _ in range(int(round(seconds / STEP_S))):
+            obs, _, term, trunc, _ = env.step(policy(obs))
+            ended |= term | trunc
+    finally:
+        log.detach()
+        env.close()
+    cmd, q, x, contact, fell = (np.array(v) for v in (log.cmd_rad_s, log.joint_deg, log.x_m, log.contact, log.fell))
     a = int(round(steady_from_s / CYCLE_S))
+    keep = ~(ended | fell[a:].any(axis=0))
+    if not keep.any():
+        raise RuntimeError(f"{model}: all {episodes} runs fell or were reset")
+    cmd, q, x, contact = cmd[:, keep], q[:, keep], x[:, keep], contact[:, keep]
     achieved = np.radians(np.diff(q[a - 1:], axis=0)) / CYCLE_S  # motion during each steady cycle
-    cmd, q, x, contact = cmd[a:], q[a:], x[a:], contact[a:]
+    x = x[a - 1:]  # torso x at the window's start, then after each of its cycles
+    cmd, q, contact = cmd[a:], q[a:], contact[a:]
     clamp = np.abs(np.abs(cmd) - max_rad_s) < CLAMP_TOL_RAD_S
     blocked = np.abs(achieved - cmd) > BLOCKED_RAD_S
     span_s = (len(x) - 1) * CYCLE_S
     speed = (x[-1] - x[0]) / span_s
     hip = q[:, :, names.index("llj3")]
-    hip = hip - hip.mean(axis=0)
-    cadence = np.array([cadence_hz(hip[:, i]) for i in range(hip.shape[1])])
+    runs = int(keep.sum())
+    cadence = np.array([cadence_hz(hip[:, i]) for i in range(runs)])
     joints = {}
     for c, n in enumerate(names):
         if not (np.abs(cmd[:, :, c]) > 0.05).any():
-            continue  # head keep-alive, unused joints
-        joints[n] = {"at_speed_clamp": float(clamp[:, :, c].mean()), "blocked": float(blocked[:, :, c].mean()),
+            continue  # head keep-alive (0.01 rad/s), unused joints
+        joints[n] = {"speed_clamp_rad_s": float(max_rad_s[c]),
+                     "at_speed_clamp": float(clamp[:, :, c].mean()), "blocked": float(blocked[:, :, c].mean()),
                      "mean_abs_cmd_rad_s": float(np.abs(cmd[:, :, c]).mean()),
+                     "mean_abs_speed_rad_s": float(np.abs(achieved[:, :, c]).mean()),
+                     "swing_deg": float(np.median([swing_deg(q[:, i, c]) for i in range(runs)])),
                      "range_deg": [float(q[:, :, c].min()), float(q[:, :, c].max())]}
     return {
         "model": model, "robot_type": meta.robot_type, "episodes": episodes, "seed": seed,
-        "steady_window_s": [steady_from_s, seconds], "speed_clamp_rad_s": float(max_rad_s.max()),
+        "runs_left_out": episodes - runs,  # fell or were reset inside the window
+        "steady_window_s": [steady_from_s, round(len(log.x_m) * CYCLE_S, 6)],
         "speed_mps": float(np.median(speed)), "cadence_hz": float(np.median(cadence)),
         "stride_m": float(np.median(speed / np.maximum(cadence, 1e-9))),
         "flight_fraction": float((~contact).mean()),
@@ -131,13 +173,14 @@ def measure(model: str, episodes: int, seconds: float, steady_from_s: float, see
 
 def report(r: dict[str, Any]) -> None:
     """Print one ``measure`` result: the gait line, then one line per joint."""
-    print(f"{r['model']}: {r['speed_mps']:.2f} m/s = cadence {r['cadence_hz']:.2f} Hz x stride {r['stride_m']:.3f} m; "
+    print(f"{r['model']} ({r['episodes'] - r['runs_left_out']} runs): {r['speed_mps']:.2f} m/s = cadence {r['cadence_hz']:.2f} Hz x stride {r['stride_m']:.3f} m; "
           f"flight {100 * r['flight_fraction']:.1f} % of cycles; leg pitch joints at the speed clamp "
           f"{100 * r['leg_pitch_at_clamp']:.0f} % of cycles")
-    print(f"{'joint':6s} {'clamp %':>8s} {'blocked %':>9s} {'|cmd| rad/s':>11s} {'range deg':>16s}")
+    print(f"{'joint':6s} {'clamp %':>8s} {'blocked %':>9s} {'|cmd| rad/s':>11s} {'|speed| rad/s':>13s} {'swing deg':>9s} "
+          f"{'range deg':>16s}")
     for n, j in r["joints"].items():
         print(f"{n:6s} {100 * j['at_speed_clamp']:8.1f} {100 * j['blocked']:9.1f} {j['mean_abs_cmd_rad_s']:11.2f} "
-              f"{j['range_deg'][0]:8.1f} {j['range_deg'][1]:7.1f}")
+              f"{j['mean_abs_speed_rad_s']:13.2f} {j['swing_deg']:9.1f} {j['range_deg'][0]:8.1f} {j['range_deg'][1]:7.1f}")
 
 
 def main() -> None:
@@ -149,6 +192,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
+    if not CYCLE_S <= args.steady_from < args.seconds - 1.0:
+        ap.error(f"--steady-from must be >= {CYCLE_S} s and at least 1 s before --seconds")
     results = [measure(m, args.episodes, args.seconds, args.steady_from, args.seed) for m in args.models]
     for r in results:
         report(r)

@@ -175,8 +175,17 @@ def test_gait_search_fix_holds_a_parameter_and_a_resume_must_name_it(tmp_path) -
     best = json.loads((out / "best.json").read_text())
     assert best["fixed"] == {"freq_hz": 4.25} and best["params"]["freq_hz"] == 4.25
     assert len(json.loads((out / "state.json").read_text())["mean"]) == len(PARAM_NAMES) - 1
-    with pytest.raises(SystemExit):  # the state searches 19 parameters, this command 20
+    with pytest.raises(SystemExit):  # started with freq_hz fixed, resumed without
         main(args + ["--resume"])
+    with pytest.raises(SystemExit):  # same count, another parameter
+        main(args + ["--resume", "--fix", "a_knee=10"])
+    assert main(args + ["--resume", "--fix", "freq_hz=4.25"]) == 0
+    state = json.loads((out / "state.json").read_text())
+    assert state["generation"] == 2 and state["fixed"] == {"freq_hz": 4.25} and state["x0"][0] == 4.25
+    with pytest.raises(ValueError, match="already fixed"):
+        parse_fixed(["freq_hz=4", "freq_hz=5"])
+    with pytest.raises(ValueError, match="nothing is left"):
+        parse_fixed([f"{n}=1" for n in PARAM_NAMES])
     with pytest.raises(ValueError, match="freq"):
         parse_fixed(["freq=4"])
     with pytest.raises(ValueError, match="not a number"):

@@ -24,16 +24,22 @@ def test_cadence_is_timed_between_samples() -> None:
     for f in (2.78, 3.25, 10.0 / 3.0, 4.17):
         assert g.cadence_hz(40.0 + 25.0 * np.sin(2 * np.pi * f * t + 0.3)) == pytest.approx(f, abs=2e-3)
     assert g.cadence_hz(np.ones(50)) == 0.0
+    assert g.swing_deg(40.0 + 25.0 * np.sin(2 * np.pi * 3.33 * t)) == pytest.approx(50.0, abs=0.5)
 
 
-def test_shipped_sprint_runs_at_the_speed_clamp_at_five_policy_steps_per_gait_cycle() -> None:
+def test_the_177m_sprint_runs_at_the_speed_clamp_at_five_policy_steps_per_gait_cycle() -> None:
     g = _gait_limits()
-    r = g.measure(str(ROOT / "models" / "sprint_type0.onnx"), episodes=2, seconds=7.0, steady_from_s=3.0)
+    r = g.measure(str(ROOT / "runs" / "sprint_type0_std09" / "sprint_177.5M.onnx"), episodes=2, seconds=7.0, steady_from_s=3.0)
+    assert r["runs_left_out"] == 0
     assert 1.5 < r["speed_mps"] < 2.5
     assert r["cadence_hz"] == pytest.approx(1.0 / (5 * 3 * g.CYCLE_S), abs=0.05)
     assert r["stride_m"] == pytest.approx(r["speed_mps"] / r["cadence_hz"], rel=0.02)  # medians of per-run values
     assert 0.0 < r["flight_fraction"] < 1.0
     hip = r["joints"]["llj3"]
     assert hip["at_speed_clamp"] > 0.3  # hips swing at 351.77 deg/s much of the time
-    assert r["speed_clamp_rad_s"] == pytest.approx(np.radians(351.77), abs=1e-3)
-    assert "hj2" not in r["joints"]  # the head only gets its keep-alive
+    assert hip["speed_clamp_rad_s"] == pytest.approx(np.radians(351.77), abs=1e-3)
+    assert 30.0 < hip["swing_deg"] < hip["range_deg"][1] - hip["range_deg"][0]
+    # a velocity motor under light load moves by exactly command x cycle: a command paired with the
+    # wrong cycle's motion would show up here as blocked arm joints
+    assert max(r["joints"][n]["blocked"] for n in ("laj1", "laj3", "raj1", "raj3")) < 0.02
+    assert "hj1" not in r["joints"]  # the head only gets its +-0.01 rad/s keep-alive

@@ -14,8 +14,9 @@ the agent's world model, action mapping, delay and noise in the loop, placed sta
 averaged over the repeats. Writes ``search.csv`` (one row per generation), ``state.json``
 (CMA-ES state, to resume) and ``best.json`` (the best mean gait so far, re-evaluated on
 ``--repeats`` fresh episodes each generation). ``--fix NAME=VALUE`` (repeatable) holds a
-parameter at a value and searches the others (``best.json`` lists them under ``fixed``;
-a resume must name the same ones).
+parameter at a value and searches the others (``best.json`` and ``state.json`` list them under
+``fixed``; a resume must name the same ones; ``state.json`` keeps the search's origin too, so
+a resume needs no ``--init``).
 """
 
 from __future__ import annotations
@@ -117,10 +118,14 @@ def parse_fixed(specs: list[str]) -> dict[str, float]:
         name, sep, value = spec.partition("=")
         if not sep or name not in PARAM_NAMES:
             raise ValueError(f"--fix {spec!r}: expected NAME=VALUE with NAME one of {', '.join(PARAM_NAMES)}")
+        if name in out:
+            raise ValueError(f"--fix {spec!r}: {name} is already fixed")
         try:
             out[name] = float(value)
         except ValueError:
             raise ValueError(f"--fix {spec!r}: {value!r} is not a number") from None
+    if len(out) == len(PARAM_NAMES):
+        raise ValueError("--fix: every parameter is fixed, nothing is left to search")
     return out
 
 
@@ -147,9 +152,12 @@ def main(argv: list[str] | None = None) -> int:
     best = {"fitness": -np.inf}
     if args.resume and state_file.exists():
         state = json.loads(state_file.read_text())
-        if len(state["mean"]) != es.mean.size:
-            parser.error(f"{state_file} searches {len(state['mean'])} parameters, this command {es.mean.size}: "
-                         "resume with the --fix options the search started with")
+        started_fixed = state.get("fixed", {})  # searches before --fix existed fixed nothing
+        if started_fixed != fixed:
+            parser.error(f"{state_file} was searched with --fix {started_fixed or 'none'}, this command has "
+                         f"{fixed or 'none'}: resume with the --fix options the search started with")
+        if "x0" in state:  # the search's origin (--init and --fix): not needed again on resume
+            x0 = np.array(state["x0"], float)
         es.load_state(state)
         if best_file.exists():
             best = json.loads(best_file.read_text())
@@ -192,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
                             "episode_s": args.episode_s, "repeats": args.repeats, "action_noise": args.action_noise, "robot_type": args.robot_type,
                             "dx_m": stats["dx"], "dy_m": stats["dy"], "falls": stats["fell"], "weights": asdict(w), "fixed": fixed}
                     best_file.write_text(json.dumps(best, indent=1))
-                state_file.write_text(json.dumps(es.state()))
+                state_file.write_text(json.dumps(dict(es.state(), fixed=fixed, x0=x0.tolist())))
         except KeyboardInterrupt:
             log.info("interrupted at generation %d", es.generation)
         finally:
