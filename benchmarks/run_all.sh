@@ -379,4 +379,21 @@ $PY benchmarks/gait_limits.py --models runs/sprint_type0_rand/sprint_for_stop.on
 for m in 3.6M 4.4M 5.2M; do  # runs/stop_type0_for177 resumed (to 4.53M as before, then lr 3e-5, clip 0.1, focus 0.7)
   for sd in 7 0; do stop_top $S177 runs/stop_type0_for177/stop_$m.onnx 100 $sd eval_stop_type0_for177_${m}_vs_177.5M_top_seed$sd; done
 done
+for m in 3.6M 5.2M; do  # with the lean gate of sessions 13-15: no better
+  for sd in 7 0; do
+    $BIN/agent-eval stop --sprint-model $S177 --stop-model runs/stop_type0_for177/stop_$m.onnx --extents 4.0 --episodes-per-extent 100 \
+        --seed $sd --gate-lean-deg 26 --gate-acc-y 0 --workers 2 --no-progress \
+        --out benchmarks/eval_stop_type0_for177_${m}_vs_177.5M_gate26acc0_top_seed$sd.json > /dev/null
+  done
+done
+P50=runs/stop_type0_t50   # its fork with the travel price at 50 per m from 5.48M (7.5M shipped as models/stop_type0.onnx)
+for m in 6.5M 6.8M 7.5M; do
+  for sd in 7 0; do stop_top $S177 $P50/stop_$m.onnx 100 $sd eval_stop_type0_t50_${m}_vs_177.5M_top_seed$sd; done
+done
+stop_top $S177 $P50/stop_7.5M.onnx 500 1 eval_stop_type0_t50_7.5M_vs_177.5M_top500_seed1
+$PY benchmarks/check_pair.py --sprint-model $S177 --stop-model $P50/stop_7.5M.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_std09_177.5M_t50_7.5M.json
+sweep720 0 t50_7.5M $P50/stop_7.5M.onnx s29 $S177
+$PY -m training.plots runs/stop_type0_for177 docs/img/stop_type0_for177_curve.png
+$PY -m training.plots $P50 docs/img/stop_type0_t50_curve.png
 echo done
