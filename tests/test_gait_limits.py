@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -11,15 +10,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _gait_limits():
-    spec = importlib.util.spec_from_file_location("gait_limits", ROOT / "benchmarks" / "gait_limits.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_cadence_is_timed_between_samples() -> None:
-    g = _gait_limits()
+def test_cadence_is_timed_between_samples(benchmark_module) -> None:
+    g = benchmark_module("gait_limits")
     t = np.arange(400) * g.CYCLE_S  # 8 s at 50 Hz
     for f in (2.78, 3.25, 10.0 / 3.0, 4.17):
         assert g.cadence_hz(40.0 + 25.0 * np.sin(2 * np.pi * f * t + 0.3)) == pytest.approx(f, abs=2e-3)
@@ -27,8 +19,8 @@ def test_cadence_is_timed_between_samples() -> None:
     assert g.swing_deg(40.0 + 25.0 * np.sin(2 * np.pi * 3.33 * t)) == pytest.approx(50.0, abs=0.5)
 
 
-def test_the_177m_sprint_runs_at_the_speed_clamp_at_five_policy_steps_per_gait_cycle() -> None:
-    g = _gait_limits()
+def test_the_177m_sprint_runs_at_the_speed_clamp_at_five_policy_steps_per_gait_cycle(benchmark_module) -> None:
+    g = benchmark_module("gait_limits")
     r = g.measure(str(ROOT / "runs" / "sprint_type0_std09" / "sprint_177.5M.onnx"), episodes=2, seconds=7.0, steady_from_s=3.0)
     assert r["runs_left_out"] == 0
     assert 1.5 < r["speed_mps"] < 2.5
