@@ -396,4 +396,6 @@ $PY benchmarks/check_pair.py --sprint-model $S177 --stop-model $P50/stop_7.5M.on
 sweep720 0 t50_7.5M $P50/stop_7.5M.onnx s29 $S177
 $PY -m training.plots runs/stop_type0_for177 docs/img/stop_type0_for177_curve.png
 $PY -m training.plots $P50 docs/img/stop_type0_t50_curve.png
+$PY benchmarks/gait_limits.py --models runs/sprint_type0_c6/sprint_clone.onnx --out benchmarks/gait_limits_type0_c6_clone.json > /dev/null
+$PY -m training.plots runs/sprint_type0_c6 docs/img/sprint_type0_c6_curve.png   # the 6-step lineage, started
 echo done
