@@ -42,51 +42,23 @@ from agent.constants import CYCLE_S
 from evaluation.evaluate import json_safe
 from evaluation.metrics import is_fallen
 from evaluation.policy import load_batch_policy
+from evaluation.recorder import CycleRecorder
 
 BLOCKED_RAD_S = 0.5  # |command - achieved speed| above which a joint counts as held back, rad/s
 CLAMP_TOL_RAD_S = 1e-4  # commands travel rounded to 4 decimals of rad/s
 
 
-class CycleLog:
-    """Records, once per server cycle, the applied commands, joint angles, torso x and foot contact."""
-
-    def __init__(self, world: Any) -> None:
-        self.world = world
-        self._orig = world.perceive
-        self._last_cycle = -1
-        self.cmd_rad_s: list[np.ndarray] = []
-        self.joint_deg: list[np.ndarray] = []
-        self.x_m: list[np.ndarray] = []
-        self.contact: list[np.ndarray] = []
-        self.fell: list[np.ndarray] = []
-        world.perceive = self._perceive
-
-    def _perceive(self, *args: Any, **kwargs: Any) -> Any:
-        p = self._orig(*args, **kwargs)
-        w = self.world
-        pos = w.torso_pos_m()
-        sample = (w.joint_speed_commands(), w.joint_deg().copy(), pos[:, 0].copy(),
-                  np.asarray(p.force_contact, bool).any(axis=1), is_fallen(pos[:, 2], w.torso_rotation()[:, 2, 2]))
-        lists = (self.cmd_rad_s, self.joint_deg, self.x_m, self.contact, self.fell)
-        if w.cycle == self._last_cycle and self.cmd_rad_s:  # a placement's second perception
-            for lst, v in zip(lists, sample):
-                lst[-1] = v
-        else:
-            for lst, v in zip(lists, sample):
-                lst.append(v)
-        self._last_cycle = w.cycle
-        return p
-
-    def detach(self) -> None:
-        """Give the World its own ``perceive`` back."""
-        self.world.perceive = self._orig
+def _upward_crossings(angle_deg: np.ndarray) -> np.ndarray:
+    """Indices k where the series crosses its mean upwards between samples k and k + 1."""
+    a = angle_deg - angle_deg.mean()
+    return np.flatnonzero((a[:-1] < 0) & (a[1:] >= 0))
 
 
 def cadence_hz(angle_deg: np.ndarray) -> float:
     """Gait cycles per second of one joint's angle series (one sample per cycle): upward
     crossings of its mean, timed to a fraction of a cycle by linear interpolation."""
     a = angle_deg - angle_deg.mean()
-    k = np.flatnonzero((a[:-1] < 0) & (a[1:] >= 0))
+    k = _upward_crossings(angle_deg)
     if k.size < 2:
         return 0.0
     t = (k + a[k] / (a[k] - a[k + 1])) * CYCLE_S
@@ -96,8 +68,7 @@ def cadence_hz(angle_deg: np.ndarray) -> float:
 def swing_deg(angle_deg: np.ndarray) -> float:
     """Median peak-to-peak swing of one joint's angle series over its gait cycles (deg): the
     series is cut at the upward crossings of its mean; 0 with fewer than two cycles."""
-    a = angle_deg - angle_deg.mean()
-    k = np.flatnonzero((a[:-1] < 0) & (a[1:] >= 0)) + 1
+    k = _upward_crossings(angle_deg) + 1
     if k.size < 3:
         return 0.0
     return float(np.median([np.ptp(angle_deg[b:e]) for b, e in zip(k[:-1], k[1:])]))
@@ -123,17 +94,21 @@ def measure(model: str, episodes: int, seconds: float, steady_from_s: float, see
     w = env.sim.world
     names = list(w.layout.joint_names)
     max_rad_s = np.array([w.specs[0].joint(n).max_speed_rad_s for n in names])
+    rec = CycleRecorder(w, extra={"cmd_rad_s": lambda w: w.joint_speed_commands(), "joint_deg": lambda w: w.joint_deg()})
     obs = env.reset(seed=seed)
-    log = CycleLog(w)
+    rec.start()  # sample 0: the first cycle after the placement
     ended = np.zeros(episodes, bool)
     try:
         for _ in range(int(round(seconds / STEP_S))):
             obs, _, term, trunc, _ = env.step(policy(obs))
             ended |= term | trunc
     finally:
-        log.detach()
+        rec.detach()
         env.close()
-    cmd, q, x, contact, fell = (np.array(v) for v in (log.cmd_rad_s, log.joint_deg, log.x_m, log.contact, log.fell))
+    data = rec.snapshot()
+    cmd, q = data.extra["cmd_rad_s"], data.extra["joint_deg"]
+    x, contact = data.torso_xyz_m[..., 0], data.feet_contact.any(axis=2)
+    fell = is_fallen(data.torso_xyz_m[..., 2], data.up_z)
     a = int(round(steady_from_s / CYCLE_S))
     keep = ~(ended | fell[a:].any(axis=0))
     if not keep.any():
@@ -162,7 +137,7 @@ def measure(model: str, episodes: int, seconds: float, steady_from_s: float, see
     return {
         "model": model, "robot_type": meta.robot_type, "episodes": episodes, "seed": seed,
         "runs_left_out": episodes - runs,  # fell or were reset inside the window
-        "steady_window_s": [steady_from_s, round(len(log.x_m) * CYCLE_S, 6)],
+        "steady_window_s": [steady_from_s, round(data.n_samples * CYCLE_S, 6)],
         "speed_mps": float(np.median(speed)), "cadence_hz": float(np.median(cadence)),
         "stride_m": float(np.median(speed / np.maximum(cadence, 1e-9))),
         "flight_fraction": float((~contact).mean()),
@@ -192,9 +167,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
-    if not CYCLE_S <= args.steady_from < args.seconds - 1.0:
-        ap.error(f"--steady-from must be >= {CYCLE_S} s and at least 1 s before --seconds")
-    results = [measure(m, args.episodes, args.seconds, args.steady_from, args.seed) for m in args.models]
+    try:
+        results = [measure(m, args.episodes, args.seconds, args.steady_from, args.seed) for m in args.models]
+    except ValueError as e:  # a steady window outside the run, or a model refused (ModelError names the file)
+        ap.error(str(e))
     for r in results:
         report(r)
     if args.out:

@@ -11,8 +11,8 @@ report them). The measurement never feeds back into the policy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -25,7 +25,8 @@ class Recording:
 
     ``t_s`` (T,) time since recording started (the placement is sample 0 at t = 0);
     ``torso_xyz_m`` (T, N, 3); ``up_z`` (T, N) z of the torso's up axis; ``yaw_deg``
-    (T, N) facing (0 = +x); ``feet_contact`` (T, N, S) bool.
+    (T, N) facing (0 = +x); ``feet_contact`` (T, N, S) bool; ``extra``: the columns the
+    recorder was asked for, by name, each (T, N, ...).
     """
 
     t_s: np.ndarray
@@ -33,6 +34,7 @@ class Recording:
     up_z: np.ndarray
     yaw_deg: np.ndarray
     feet_contact: np.ndarray
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_samples(self) -> int:
@@ -48,10 +50,15 @@ class Recording:
 
 
 class CycleRecorder:
-    """Attach to a World; ``start()`` begins a recording, ``snapshot()`` returns it."""
+    """Attach to a World; ``start()`` begins a recording, ``snapshot()`` returns it.
 
-    def __init__(self, world: Any) -> None:
+    ``extra`` names more per-cycle columns, each read from the World by its function (e.g.
+    ``{"cmd_rad_s": lambda w: w.joint_speed_commands()}``); they land in ``Recording.extra``.
+    """
+
+    def __init__(self, world: Any, extra: Mapping[str, Callable[[Any], np.ndarray]] | None = None) -> None:
         self.world = world
+        self._extra = dict(extra or {})
         self._orig = world.perceive
         self._active = False
         self._last_cycle = -1
@@ -68,7 +75,7 @@ class CycleRecorder:
         """Forget previous samples; the next perception is sample 0."""
         self._active = True
         self._last_cycle = -1
-        self._cols = {"xyz": [], "up": [], "yaw": [], "contact": []}
+        self._cols = {k: [] for k in ("xyz", "up", "yaw", "contact", *self._extra)}
         self._cycles = []
 
     def stop(self) -> None:
@@ -78,21 +85,20 @@ class CycleRecorder:
         p = self._orig(*args, **kwargs)
         if self._active:
             w = self.world
+            sample = {"xyz": w.torso_pos_m(), "up": w.torso_rotation()[:, 2, 2], "yaw": w.facing_deg(),
+                      "contact": np.asarray(p.force_contact, bool).copy()}
+            sample.update((k, np.array(f(w), copy=True)) for k, f in self._extra.items())
             first = not self._cycles
             if first or w.cycle != self._last_cycle:
                 if first:
                     self._t0_cycle = w.cycle
                 self._cycles.append(w.cycle)
-                self._cols["xyz"].append(w.torso_pos_m())
-                self._cols["up"].append(w.torso_rotation()[:, 2, 2])
-                self._cols["yaw"].append(w.facing_deg())
-                self._cols["contact"].append(np.asarray(p.force_contact, bool).copy())
+                for k, v in sample.items():
+                    self._cols[k].append(v)
                 self._last_cycle = w.cycle
             else:  # a second perception in the same cycle (placement): replace the sample
-                self._cols["xyz"][-1] = w.torso_pos_m()
-                self._cols["up"][-1] = w.torso_rotation()[:, 2, 2]
-                self._cols["yaw"][-1] = w.facing_deg()
-                self._cols["contact"][-1] = np.asarray(p.force_contact, bool).copy()
+                for k, v in sample.items():
+                    self._cols[k][-1] = v
         return p
 
     @property
@@ -108,5 +114,5 @@ class CycleRecorder:
         return Recording(
             t_s=(np.asarray(self._cycles) - self._t0_cycle) * CYCLE_S,
             torso_xyz_m=np.stack(c["xyz"]), up_z=np.stack(c["up"]), yaw_deg=np.stack(c["yaw"]),
-            feet_contact=np.stack(c["contact"]),
+            feet_contact=np.stack(c["contact"]), extra={k: np.stack(c[k]) for k in self._extra},
         )
