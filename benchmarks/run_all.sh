@@ -177,9 +177,9 @@ sprint_screen() {  # sprint_screen RUN EXPORT START EPISODES: runs/RUN/sprint_EX
   $BIN/agent-eval sprint --model runs/$1/sprint_$2.onnx --episodes $4 --seed 0 --start $3 $EV \
       --out benchmarks/eval_${1}_${2}_${3}_${4}_seed0.json > /dev/null
 }
-stop_top() {  # stop_top SPRINT_MODEL STOP_MODEL EPISODES SEED NAME: hand-overs at 4.0 s -> benchmarks/NAME.json
+stop_top() {  # stop_top SPRINT_MODEL STOP_MODEL EPISODES SEED NAME [FLAGS...]: hand-overs at 4.0 s -> benchmarks/NAME.json
   $BIN/agent-eval stop --sprint-model $1 --stop-model $2 --extents 4.0 --episodes-per-extent $3 --seed $4 \
-      --workers 2 --no-progress --out benchmarks/$5.json > /dev/null
+      --workers 2 --no-progress --out benchmarks/$5.json "${@:6}" > /dev/null
 }
 sweep720() {  # sweep720 TYPE NAME STOP_MODEL SESSION SPRINT_MODEL
   $BIN/agent-eval stop --sprint-model $5 --stop-model $3 --extents 0.42:1.80:0.06 \
@@ -360,7 +360,6 @@ for sd in 7 0; do stop_top $S177 $P177 100 $sd eval_stop_type0_for177_1.4M_vs_17
 stop_top $S177 $P177 500 1 eval_stop_type0_for177_1.4M_vs_177.5M_top500_seed1
 $PY benchmarks/check_pair.py --sprint-model $S177 --stop-model $P177 --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_std09_177.5M_for177_1.4M.json || true
-$PY -m training.plots runs/stop_type0_for177 docs/img/stop_type0_for177_curve.png
 $PY -m training.plots runs/sprint_type0_std09 docs/img/sprint_type0_std09_curve.png
 # session 28: type 4's stop resumed 7.01M -> 10.14M at focus_prob 0.35 (not shipped: 3/100 with seed 7, 2 of them sprint falls)
 for m in 8.2M 9.2M 10.0M; do
@@ -381,9 +380,8 @@ for m in 3.6M 4.4M 5.2M; do  # runs/stop_type0_for177 resumed (to 4.53M as befor
 done
 for m in 3.6M 5.2M; do  # with the lean gate of sessions 13-15: no better
   for sd in 7 0; do
-    $BIN/agent-eval stop --sprint-model $S177 --stop-model runs/stop_type0_for177/stop_$m.onnx --extents 4.0 --episodes-per-extent 100 \
-        --seed $sd --gate-lean-deg 26 --gate-acc-y 0 --workers 2 --no-progress \
-        --out benchmarks/eval_stop_type0_for177_${m}_vs_177.5M_gate26acc0_top_seed$sd.json > /dev/null
+    stop_top $S177 runs/stop_type0_for177/stop_$m.onnx 100 $sd eval_stop_type0_for177_${m}_vs_177.5M_gate26acc0_top_seed$sd \
+        --gate-lean-deg 26 --gate-acc-y 0
   done
 done
 P50=runs/stop_type0_t50   # its fork with the travel price at 50 per m from 5.48M (7.5M shipped as models/stop_type0.onnx)
