@@ -396,4 +396,20 @@ $PY -m training.plots runs/stop_type0_for177 docs/img/stop_type0_for177_curve.pn
 $PY -m training.plots $P50 docs/img/stop_type0_t50_curve.png
 $PY benchmarks/gait_limits.py --models runs/sprint_type0_c6/sprint_clone.onnx --out benchmarks/gait_limits_type0_c6_clone.json > /dev/null
 $PY -m training.plots runs/sprint_type0_c6 docs/img/sprint_type0_c6_curve.png   # the 6-step lineage, started
+# session 30: the 6-step lineage. runs/sprint_type0_c6 (fall penalty 10, every randomisation on) decayed to 0.23 m/s by
+# 5.0M and was stopped; runs/sprint_type0_c6b restarted from the same gait with the old lineage's first recipe
+C6B=runs/sprint_type0_c6b
+$PY benchmarks/gait_limits.py --models runs/sprint_type0_c6/sprint_{clone,5.0M}.onnx $C6B/sprint_{1.1M,1.8M,4.1M,7.7M,10.6M,14.4M}.onnx \
+    runs/sprint_type0_gait/sprint_for_stop.onnx --out benchmarks/gait_limits_type0_c6_early.json > /dev/null
+for m in runs/sprint_type0_c6/sprint_{clone,5.0M} $C6B/sprint_{4.1M,7.7M,10.6M,14.4M} runs/sprint_type0_gait/sprint_for_stop; do
+  n=$(echo $m | sed 's#runs/sprint_##; s#/sprint_#_#')
+  $BIN/agent-eval sprint --model $m.onnx --episodes 50 --magma-episodes 50 --workers 2 --no-progress \
+      --out benchmarks/eval_sprint_${n}_50.json > /dev/null
+done
+$PY -m training.plots runs/sprint_type0_c6 docs/img/sprint_type0_c6_curve.png
+$PY -m training.plots $C6B docs/img/sprint_type0_c6b_curve.png
+for m in 11.2M 12.2M; do  # type 4's stop resumed 10.14M -> 12.32M (focus 0.35): seed 7's one stop fall stays
+  for sd in 7 0; do stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 100 $sd eval_stop_type4_for26_${m}_vs_26.1M_top_seed$sd; done
+done
+$PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
 echo done
