@@ -370,7 +370,6 @@ for m in 8.2M 9.2M; do
   sweep720 4 for26_$m runs/stop_type4_for26/stop_$m.onnx s28 $S261
 done
 stop_top $S261 runs/stop_type4_for26/stop_9.2M.onnx 100 0 eval_stop_type4_for26_9.2M_vs_26.1M_top_seed0
-$PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
 # session 29: where the sprint's speed comes from (cadence, stride, joints at the speed clamp) along type 0's lineage
 $PY benchmarks/gait_limits.py --models runs/sprint_type0_rand/sprint_for_stop.onnx runs/sprint_type0_explore/sprint_{49.5M,90.5M}.onnx \
     runs/sprint_type0_more/sprint_128.9M.onnx runs/sprint_type0_fp10/sprint_153.4M.onnx $S177 \
@@ -395,17 +394,14 @@ sweep720 0 t50_7.5M $P50/stop_7.5M.onnx s29 $S177
 $PY -m training.plots runs/stop_type0_for177 docs/img/stop_type0_for177_curve.png
 $PY -m training.plots $P50 docs/img/stop_type0_t50_curve.png
 $PY benchmarks/gait_limits.py --models runs/sprint_type0_c6/sprint_clone.onnx --out benchmarks/gait_limits_type0_c6_clone.json > /dev/null
-$PY -m training.plots runs/sprint_type0_c6 docs/img/sprint_type0_c6_curve.png   # the 6-step lineage, started
 # session 30: the 6-step lineage. runs/sprint_type0_c6 (fall penalty 10, every randomisation on) decayed to 0.23 m/s by
 # 5.0M and was stopped; runs/sprint_type0_c6b restarted from the same gait with the old lineage's first recipe
 C6B=runs/sprint_type0_c6b
 $PY benchmarks/gait_limits.py --models runs/sprint_type0_c6/sprint_{clone,5.0M}.onnx $C6B/sprint_{1.1M,1.8M,4.1M,7.7M,10.6M,14.4M}.onnx \
     runs/sprint_type0_gait/sprint_for_stop.onnx --out benchmarks/gait_limits_type0_c6_early.json > /dev/null
-for m in runs/sprint_type0_c6/sprint_{clone,5.0M} $C6B/sprint_{4.1M,7.7M,10.6M,14.4M} runs/sprint_type0_gait/sprint_for_stop; do
-  n=$(echo $m | sed 's#runs/sprint_##; s#/sprint_#_#')
-  $BIN/agent-eval sprint --model $m.onnx --episodes 50 --magma-episodes 50 --workers 2 --no-progress \
-      --out benchmarks/eval_sprint_${n}_50.json > /dev/null
-done
+for m in clone 5.0M; do sprint_screen sprint_type0_c6 $m placed 50; done
+for m in 4.1M 7.7M 10.6M 14.4M; do sprint_screen sprint_type0_c6b $m placed 50; done
+sprint_screen sprint_type0_gait for_stop placed 50   # the old lineage at 10.04M
 $PY -m training.plots runs/sprint_type0_c6 docs/img/sprint_type0_c6_curve.png
 $PY -m training.plots $C6B docs/img/sprint_type0_c6b_curve.png
 for m in 11.2M 12.2M; do  # type 4's stop resumed 10.14M -> 12.32M (focus 0.35): seed 7's one stop fall stays
