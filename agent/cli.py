@@ -180,6 +180,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--stop-gate-acc-y needs --stop-gate-lean-deg")
     if getattr(args, "stop_gate_max_steps", None) is not None and args.stop_gate_max_steps < 0:
         parser.error("--stop-gate-max-steps must be >= 0")
+    models = getattr(args, "models_dir", None)
+    if models is not None and not models.is_dir():
+        what = "a file, not a folder" if models.exists() else "no such folder"
+        parser.error(f"--models-dir {models}: {what} (it names the folder of sprint_type<T>.onnx, stop_type<T>.onnx, ...)")
     logging.basicConfig(level=getattr(logging, str(args.log_level).upper(), logging.WARNING),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from agent.connection import ConnectionLost, InitFailed

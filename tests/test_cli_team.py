@@ -59,6 +59,15 @@ def test_unknown_behaviour_is_a_clean_error(capsys):
     assert rc == 2 and "unknown behaviour 'moonwalk'" in capsys.readouterr().err
 
 
+def test_models_dir_that_is_not_a_folder_is_a_clean_error(capsys, tmp_path):
+    model = tmp_path / "sprint_type0.onnx"
+    model.write_bytes(b"not a folder")
+    for bad, why in ((model, "a file"), (tmp_path / "missing", "no such folder")):
+        with pytest.raises(SystemExit) as e:
+            main(["--behavior", "sprint", "--seconds", "0.1", "--models-dir", str(bad)])
+        assert e.value.code == 2 and f"--models-dir {bad}: {why}" in capsys.readouterr().err
+
+
 def test_start_and_kill_scripts_manage_only_their_pids(tmp_path):
     """start.sh against a port with no server: players start, fail to connect, kill.sh cleans up."""
     pid_file = REPO / "team.pids"
