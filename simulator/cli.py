@@ -138,7 +138,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "serve":
             return _serve(args)
         if args.command == "replay":
-            result = _lazy("simulator.replay", "run_replay")(args.trace)
+            from simulator.replay import TraceError, run_replay
+
+            try:
+                result = run_replay(args.trace)
+            except TraceError as e:
+                print(f"agent-sim: {e}", file=sys.stderr)
+                return 2
             _print_result(result, args.json)
             return 0
         if args.command == "bench":
@@ -148,7 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RuntimeError as e:
         print(f"agent-sim: {e}", file=sys.stderr)
         return 2
-    except FileNotFoundError as e:
+    except (FileNotFoundError, IsADirectoryError) as e:
         print(f"agent-sim: {e}", file=sys.stderr)
         return 2
     return 1

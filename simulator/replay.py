@@ -76,25 +76,49 @@ class Trace:
         return int(self.meta.get("robot_type", 0))
 
 
+class TraceError(ValueError):
+    """A recording that is not a trace (its file and line in the message)."""
+
+
+def _cycle(line: str) -> TraceCycle:
+    d = json.loads(line)
+    r, s = d["recv"], d.get("send", "")
+    gyr, acc = _RE_GYR.search(r), _RE_ACC.search(r)
+    if gyr is None or acc is None:
+        raise ValueError("no GYR/ACC perceptor in 'recv'")
+    mp, mo = _RE_MYPOS.search(r), _RE_MYORIEN.search(r)
+    return TraceCycle(
+        joints_deg={n: float(v) for n, v in _RE_HJ.findall(r)},
+        gyro_dps=_vec(gyr.group(1)),
+        acc_mps2=_vec(acc.group(1)),
+        forces={n: (_vec(c), _vec(f)) for n, c, f in _RE_FRP.findall(r)},
+        mypos_m=_vec(mp.group(1)) if mp else None,
+        myorien_deg=float(mo.group(1)) if mo else None,
+        commands={n: float(v) for n, v in _RE_CMD.findall(s) if n not in ("syn",)},
+    )
+
+
 def load_trace(path: str | Path) -> Trace:
-    """Parse a recording (regex; only the predicates the replay needs)."""
+    """Parse a recording (regex; only the predicates the replay needs).
+
+    Raises :class:`TraceError` (file, line, reason) on a line that is not a trace line: an
+    open-loop replay cannot skip a cycle without shifting every later one.
+    """
     lines = Path(path).read_text().splitlines()
-    tr = Trace(meta=json.loads(lines[0]))
-    for line in lines[1:]:
-        d = json.loads(line)
-        r, s = d["recv"], d.get("send", "")
-        mp, mo = _RE_MYPOS.search(r), _RE_MYORIEN.search(r)
-        tr.cycles.append(
-            TraceCycle(
-                joints_deg={n: float(v) for n, v in _RE_HJ.findall(r)},
-                gyro_dps=_vec(_RE_GYR.search(r).group(1)),
-                acc_mps2=_vec(_RE_ACC.search(r).group(1)),
-                forces={n: (_vec(c), _vec(f)) for n, c, f in _RE_FRP.findall(r)},
-                mypos_m=_vec(mp.group(1)) if mp else None,
-                myorien_deg=float(mo.group(1)) if mo else None,
-                commands={n: float(v) for n, v in _RE_CMD.findall(s) if n not in ("syn",)},
-            )
-        )
+    if not lines:
+        raise TraceError(f"{path}: empty file")
+    try:
+        meta = json.loads(lines[0])
+        if not isinstance(meta, dict):
+            raise ValueError("not a JSON object")
+    except ValueError as e:
+        raise TraceError(f"{path}:1: not a trace's metadata line ({e})") from None
+    tr = Trace(meta=meta)
+    for no, line in enumerate(lines[1:], start=2):
+        try:
+            tr.cycles.append(_cycle(line))
+        except (ValueError, KeyError, TypeError, AttributeError) as e:
+            raise TraceError(f"{path}:{no}: not a trace cycle ({type(e).__name__}: {e})") from None
     return tr
 
 

@@ -40,3 +40,16 @@ def test_replay_velstep_falls_like_real():
     assert r["head_z_rmse_m"] <= 0.015
     # achieved (0f9549adeafa): 1.04 (joint stops stiff like the server's ERP 0.8 / CFM 1e-8)
     assert r["joint_rmse_deg"] <= 1.5
+
+
+def test_a_file_that_is_not_a_trace_is_refused_with_its_line(tmp_path, capsys):
+    from simulator.cli import main
+
+    good = (traces_dir() / "nao0_crouch_s1.jsonl").read_text().splitlines()
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("\n".join([*good[:5], '{"i": 4, "recv": "(time (now 1))"}', *good[6:10]]) + "\n")
+    assert main(["replay", str(bad), "--json"]) == 2
+    assert f"{bad}:6: not a trace cycle" in capsys.readouterr().err
+    bad.write_text("# not json\n")
+    assert main(["replay", str(bad)]) == 2
+    assert f"{bad}:1: not a trace's metadata line" in capsys.readouterr().err

@@ -566,3 +566,18 @@ def test_stop_lean_pick_hands_over_the_due_robot_leaning_forward_most():
     assert picked0 == ready0[np.argmax(overdue0)] and picked0 != picked  # the lean pick changed the hand-over
     with pytest.raises(ValueError, match="lean_pick_prob"):
         StopConfig(lean_pick_prob=-0.1)
+
+
+@pytest.mark.parametrize("flag, text, message", [
+    ("--task-config", '{"fall_penaltyy": 1}', "--task-config: unknown keys ['fall_penaltyy'] (known: "),
+    ("--randomize", '{"mass_scale": 0.05,', "--randomize: not valid JSON"),
+    ("--ppo-config", '[1]', "--ppo-config must be a JSON object"),
+    ("--resume", "/nonexistent/run", "--resume /nonexistent/run: no checkpoint in /nonexistent/run"),
+])
+def test_bad_command_line_input_is_refused_with_its_flag(flag, text, message, tmp_path, caplog):
+    from training.cli import main
+
+    out = tmp_path / "refused"
+    assert main(["sprint", "--steps", "4096", "--envs", "16", "--workers", "0", "--out", str(out), "--no-progress",
+                 flag, text]) == 2
+    assert message in caplog.text and not out.exists()

@@ -27,7 +27,7 @@ import logging
 import shlex
 import signal
 import sys
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +76,21 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _overrides(flag: str, text: str, config: Any) -> dict[str, Any]:
+    """The JSON object of a ``--*-config`` flag, its keys checked against ``config``'s fields (ValueError names them)."""
+    try:
+        over = json.loads(text)
+    except ValueError as e:
+        raise ValueError(f"{flag}: not valid JSON ({e})") from None
+    if not isinstance(over, dict):
+        raise ValueError(f"{flag} must be a JSON object")
+    names = [f.name for f in fields(config)]
+    unknown = sorted(set(over) - set(names))
+    if unknown:
+        raise ValueError(f"{flag}: unknown keys {unknown} (known: {', '.join(names)})")
+    return over
+
+
 def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[Any, Any, Any]:
     """The run's PPO, task and randomization configs: the resumed state's, then the CLI overrides (ValueError on bad input)."""
     from training.config import PPOConfig, RandomizationConfig, SprintConfig, StopConfig, from_dict
@@ -90,13 +105,11 @@ def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[An
         task = SprintConfig() if args.task == "sprint" else StopConfig()
         rand = RandomizationConfig()
     if args.randomize:
-        rand = replace(rand, **json.loads(args.randomize))
+        rand = replace(rand, **_overrides("--randomize", args.randomize, rand))
     if args.task_config:
-        task = replace(task, **json.loads(args.task_config))
+        task = replace(task, **_overrides("--task-config", args.task_config, task))
     if args.ppo_config:
-        over = json.loads(args.ppo_config)
-        if not isinstance(over, dict):
-            raise ValueError("--ppo-config must be a JSON object")
+        over = _overrides("--ppo-config", args.ppo_config, ppo)
         flags = {"n_envs": "--envs", "n_workers": "--workers", "n_steps": "--n-steps", "total_steps": "--steps"}
         given = sorted(set(over) & set(flags))
         if given:
@@ -188,7 +201,11 @@ def main(argv: list[str] | None = None) -> int:
     from training.envs import make_vec_env, run_info
     from training.ppo import build_ppo, load_learner, set_action_std, wrap_normalize
 
-    state = read_state(args.resume) if args.resume is not None else None
+    try:
+        state = read_state(args.resume) if args.resume is not None else None
+    except (OSError, ValueError) as e:  # missing or unreadable checkpoint
+        log.error("--resume %s: %s", args.resume, e)
+        return 2
     if state is not None and state["task"] != args.task:
         log.error("cannot resume a %s run as %s", state["task"], args.task)
         return 2
@@ -231,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
 
         try:
             gait_params = load_gait_params(args.init_gait) if args.init_gait is not None else None
-            clone_cfg = replace(CloneConfig(), **json.loads(args.clone_config or "{}"))
+            clone_cfg = replace(CloneConfig(), **_overrides("--clone-config", args.clone_config or "{}", CloneConfig()))
         except (ValueError, TypeError) as e:
             log.error("%s", e)
             return 2
