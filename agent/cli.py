@@ -159,8 +159,13 @@ def _embedded_setup(trainer: Any, unum: int, side: str):
 
 def _inspect(args: argparse.Namespace) -> int:
     from agent.inspect_trace import inspect_trace
+    from agent.trace_file import TraceError
 
-    report = inspect_trace(args.trace)
+    try:
+        report = inspect_trace(args.trace)
+    except TraceError as e:
+        print(f"agent: {e}", file=sys.stderr)
+        return 2
     print(json.dumps(report, default=str) if args.json else json.dumps(report, indent=2, default=str))
     return 0
 

@@ -27,7 +27,6 @@ and ``pos_mae_m`` (torso xy).
 
 from __future__ import annotations
 
-import json
 import logging
 import re
 from pathlib import Path
@@ -37,6 +36,7 @@ import numpy as np
 
 from agent.perception import ForceReading, GameState, Perception, PerceptionBatch, Vision
 from agent.robot import get_robot
+from agent.trace_file import read_trace
 from agent.worldmodel import WorldModel
 from agent.worldmodel.rotation import exp_so3, rot_z, wrap_deg
 
@@ -103,13 +103,6 @@ def default_parser() -> Callable[[str], Perception]:
         log.debug("agent.protocol.parse_perception not available; using the fallback reader")
         return _fallback_parse
     return parse_perception
-
-
-def read_trace(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """Metadata line and the per-cycle records of a JSONL trace."""
-    lines = Path(path).read_text().splitlines()
-    meta = json.loads(lines[0])
-    return meta, [json.loads(ln) for ln in lines[1:] if ln.strip()]
 
 
 def teleport_cycles(meta: dict[str, Any]) -> list[int]:

@@ -20,7 +20,6 @@ same cycle wins.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import re
@@ -30,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from agent.robot import nao
+from agent.trace_file import TraceError, read_trace
 from simulator.physics_config import DEFAULT_PHYSICS, PhysicsConfig, config_hash
 from simulator.world import World
 
@@ -76,13 +76,8 @@ class Trace:
         return int(self.meta.get("robot_type", 0))
 
 
-class TraceError(ValueError):
-    """A recording that is not a trace (its file and line in the message)."""
-
-
-def _cycle(line: str) -> TraceCycle:
-    d = json.loads(line)
-    r, s = d["recv"], d.get("send", "")
+def _cycle(rec: dict) -> TraceCycle:
+    r, s = rec["recv"], rec.get("send", "")
     gyr, acc = _RE_GYR.search(r), _RE_ACC.search(r)
     if gyr is None or acc is None:
         raise ValueError("no GYR/ACC perceptor in 'recv'")
@@ -94,31 +89,23 @@ def _cycle(line: str) -> TraceCycle:
         forces={n: (_vec(c), _vec(f)) for n, c, f in _RE_FRP.findall(r)},
         mypos_m=_vec(mp.group(1)) if mp else None,
         myorien_deg=float(mo.group(1)) if mo else None,
-        commands={n: float(v) for n, v in _RE_CMD.findall(s) if n not in ("syn",)},
+        commands={n: float(v) for n, v in _RE_CMD.findall(s or "") if n not in ("syn",)},
     )
 
 
 def load_trace(path: str | Path) -> Trace:
     """Parse a recording (regex; only the predicates the replay needs).
 
-    Raises :class:`TraceError` (file, line, reason) on a line that is not a trace line: an
-    open-loop replay cannot skip a cycle without shifting every later one.
+    Raises :class:`agent.trace_file.TraceError` (file, cycle, reason) on a record that is not
+    a trace cycle: an open-loop replay cannot skip a cycle without shifting every later one.
     """
-    lines = Path(path).read_text().splitlines()
-    if not lines:
-        raise TraceError(f"{path}: empty file")
-    try:
-        meta = json.loads(lines[0])
-        if not isinstance(meta, dict):
-            raise ValueError("not a JSON object")
-    except ValueError as e:
-        raise TraceError(f"{path}:1: not a trace's metadata line ({e})") from None
+    meta, records = read_trace(path)
     tr = Trace(meta=meta)
-    for no, line in enumerate(lines[1:], start=2):
+    for k, rec in enumerate(records):
         try:
-            tr.cycles.append(_cycle(line))
-        except (ValueError, KeyError, TypeError, AttributeError) as e:
-            raise TraceError(f"{path}:{no}: not a trace cycle ({type(e).__name__}: {e})") from None
+            tr.cycles.append(_cycle(rec))
+        except (ValueError, TypeError) as e:
+            raise TraceError(f"{path}: record {k} (cycle {rec.get('i', '?')}): not a replayable cycle ({e})") from None
     return tr
 
 

@@ -49,7 +49,10 @@ def test_a_file_that_is_not_a_trace_is_refused_with_its_line(tmp_path, capsys):
     bad = tmp_path / "bad.jsonl"
     bad.write_text("\n".join([*good[:5], '{"i": 4, "recv": "(time (now 1))"}', *good[6:10]]) + "\n")
     assert main(["replay", str(bad), "--json"]) == 2
-    assert f"{bad}:6: not a trace cycle" in capsys.readouterr().err
+    assert f"{bad}: record 4 (cycle 4): not a replayable cycle" in capsys.readouterr().err
+    bad.write_text("\n".join([*good[:3], "{truncated", *good[4:10]]) + "\n")
+    assert main(["replay", str(bad)]) == 2
+    assert f"{bad}:4: not a trace record" in capsys.readouterr().err
     bad.write_text("# not json\n")
     assert main(["replay", str(bad)]) == 2
     assert f"{bad}:1: not a trace's metadata line" in capsys.readouterr().err

@@ -158,3 +158,12 @@ def test_carried_forward_reference_floor_and_gyro_aided_score():
     still = inspect_trace(TRACES / "nao0_crouch_s1.jsonl")
     assert still["yaw_ref_floor_p95_deg"] < 0.01
     assert abs(still["yaw_gyroref_mae_deg"] - still["yaw_mae_deg"]) < 0.01
+
+
+def test_inspect_refuses_a_file_that_is_not_a_trace(tmp_path, capsys):
+    from agent.cli import main
+
+    bad = tmp_path / "notes.jsonl"
+    bad.write_text('{"trace": "x"}\n{"i": 0, "send": "(syn)"}\n')
+    assert main(["inspect", str(bad), "--json"]) == 2
+    assert f"{bad}:2: not a trace record (no 'recv' message)" in capsys.readouterr().err
