@@ -20,6 +20,8 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+from agent.cli_args import port, unum
+
 log = logging.getLogger("agent")
 
 SUBCOMMANDS = ("run", "inspect", "team")
@@ -43,10 +45,10 @@ def start_embedded_server(*, sync: bool = True, host: str = "127.0.0.1", seed: i
 def add_player_options(p: argparse.ArgumentParser) -> None:
     """Add the options of one player (server, team, robot, behaviour) to ``p``."""
     p.add_argument("--host", default=None, help="server host (default: start the embedded simulator)")
-    p.add_argument("--port", type=int, default=3100, help="agent port (default 3100)")
-    p.add_argument("--monitor-port", type=int, default=3200, help="monitor/trainer port (default 3200)")
+    p.add_argument("--port", type=port, default=3100, help="agent port (default 3100)")
+    p.add_argument("--monitor-port", type=port, default=3200, help="monitor/trainer port (default 3200)")
     p.add_argument("--team", default="Sprinters", help="team name")
-    p.add_argument("--unum", type=int, default=0, help="uniform number 1-11 (0: the server picks)")
+    p.add_argument("--unum", type=unum, default=0, help="uniform number 1-11 (0: the server picks)")
     p.add_argument("--robot-type", type=int, default=0, choices=range(5), help="NAO type 0-4")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--sync", dest="sync", action="store_true", default=None, help="sync mode: (syn) every cycle")

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from agent.cli_args import port
+
 log = logging.getLogger(__name__)
 
 #: Team composition limits (reference §1.6; the server's referee uses these too).
@@ -125,7 +127,7 @@ def player_command(plan: PlayerPlan, args: argparse.Namespace) -> list[str]:
 def add_team_options(p: argparse.ArgumentParser) -> None:
     """Add the ``agent team`` options to ``p``."""
     p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=3100)
+    p.add_argument("--port", type=port, default=3100)
     p.add_argument("--team", default="Sprinters")
     p.add_argument("--players", type=int, default=MAX_PLAYERS)
     p.add_argument("--types", default=None, help="robot type per player, comma separated (e.g. 0,1,1,2,...)")

@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+from agent.cli_args import port
 from agent.handover_gate import MAX_WAIT_STEPS
 from training.config import SPRINT_START_MODES
 
@@ -41,8 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--nice", type=int, default=0, help="niceness increment of the workers")
         s.add_argument("--no-progress", action="store_true")
         s.add_argument("--host", default=None, help="SimSpark server (default: embedded simulator)")
-        s.add_argument("--port", type=int, default=3100, help="server agent port")
-        s.add_argument("--monitor-port", type=int, default=3200, help="server monitor (trainer) port")
+        s.add_argument("--port", type=port, default=3100, help="server agent port")
+        s.add_argument("--monitor-port", type=port, default=3200, help="server monitor (trainer) port")
         s.add_argument("--randomize", default="", help='embedded simulator: JSON of training.config.RandomizationConfig '
                                                       'fields applied to every robot, e.g. \'{"mass_scale": 0.05}\'')
 

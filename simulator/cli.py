@@ -22,6 +22,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any, Callable
 
+from agent.cli_args import port
 from agent.perception import PLAY_MODES
 
 log = logging.getLogger(__name__)
@@ -38,8 +39,8 @@ def _parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("serve", parents=[common], help="run the server (default)")
     s.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
-    s.add_argument("--agent-port", type=int, default=3100, help="agent port (0 = any free port)")
-    s.add_argument("--monitor-port", type=int, default=3200, help="monitor/trainer port (0 = any free port)")
+    s.add_argument("--agent-port", type=port, default=3100, help="agent port (0 = any free port)")
+    s.add_argument("--monitor-port", type=port, default=3200, help="monitor/trainer port (0 = any free port)")
     mode = s.add_mutually_exclusive_group()
     mode.add_argument("--sync", dest="sync", action="store_true", default=True,
                       help="sync mode: step when every agent sent (syn) (default)")

@@ -132,3 +132,22 @@ def test_sprint_stop_with_the_shipped_models_stops_at_the_target_standing():
     assert s["falls"] == 0 and s["behaviors_run"][-2:] == ["stop", "stand"], s["behaviors_run"]
     assert abs(s["end_xy_m"][0] - -4.0) < 1.0 and abs(s["end_xy_m"][1]) < 0.6, s["end_xy_m"]
     assert s["distance_m"] >= s["displacement_m"] - 0.05, s  # a path is never shorter than its chord
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--unum", "12"], "argument --unum: 12 is not a uniform number (0-11)"),
+    (["--host", "127.0.0.1", "--port", "99999"], "argument --port: 99999 is not a TCP port (0-65535)"),
+    (["team", "--port", "-1"], "argument --port: -1 is not a TCP port (0-65535)"),
+])
+def test_out_of_range_ports_and_uniform_numbers_are_usage_errors(argv, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_simulator_refuses_an_out_of_range_port(capsys):
+    from simulator.cli import main as sim_main
+
+    with pytest.raises(SystemExit) as e:
+        sim_main(["--agent-port", "99999"])
+    assert e.value.code == 2 and "argument --agent-port: 99999 is not a TCP port" in capsys.readouterr().err
