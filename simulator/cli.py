@@ -139,7 +139,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "serve":
             return _serve(args)
         if args.command == "replay":
-            from simulator.replay import TraceError, run_replay
+            from agent.trace_file import TraceError
+            from simulator.replay import run_replay
 
             try:
                 result = run_replay(args.trace)
