@@ -403,9 +403,24 @@ for m in clone 5.0M; do sprint_screen sprint_type0_c6 $m placed 50; done
 for m in 4.1M 7.7M 10.6M 14.4M; do sprint_screen sprint_type0_c6b $m placed 50; done
 sprint_screen sprint_type0_gait for_stop placed 50   # the old lineage at 10.04M
 $PY -m training.plots runs/sprint_type0_c6 docs/img/sprint_type0_c6_curve.png
-$PY -m training.plots $C6B docs/img/sprint_type0_c6b_curve.png
 for m in 11.2M 12.2M; do  # type 4's stop resumed 10.14M -> 12.32M (focus 0.35): seed 7's one stop fall stays
   for sd in 7 0; do stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 100 $sd eval_stop_type4_for26_${m}_vs_26.1M_top_seed$sd; done
 done
 $PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
+# session 31: runs/sprint_type0_c6b resumed to 17.67M, then forked with the action std reset to 0.15 (runs/sprint_type0_c6x,
+# no randomisation, to 32.68M), and from there with every randomisation on (runs/sprint_type0_c6r)
+C6X=runs/sprint_type0_c6x
+RAND_ALL='{"extra_latency_cycles": 2, "friction_scale": 0.2, "mass_scale": 0.05, "com_offset_m": 0.01, "joint_offset_deg": 1.0, "motor_torque_scale": 0.1, "motor_speed_scale": 0.1, "sensor_noise": 1.0, "vision_drop_prob": 0.1, "beam_noise": true, "heading_deg": 10.0}'
+C6R=runs/sprint_type0_c6r
+$PY benchmarks/gait_limits.py --models $C6B/sprint_14.4M.onnx $C6X/sprint_{22.7M,28.0M,32.7M}.onnx $C6R/sprint_36.8M.onnx \
+    --out benchmarks/gait_limits_type0_c6x.json > /dev/null
+for m in 22.7M 28.0M 32.7M; do sprint_screen sprint_type0_c6x $m placed 50; done
+sprint_screen sprint_type0_c6r 36.8M placed 50
+for run in c6x_32.7M c6r_36.8M; do  # the same 50 + 50 runs with every randomisation on
+  $BIN/agent-eval sprint --model runs/sprint_type0_${run%_*}/sprint_${run#*_}.onnx --episodes 50 --seed 0 --start placed $EV \
+      --randomize "$RAND_ALL" --out benchmarks/eval_sprint_type0_${run}_placed_50_rand_seed0.json > /dev/null
+done
+$PY -m training.plots $C6B docs/img/sprint_type0_c6b_curve.png
+$PY -m training.plots $C6X docs/img/sprint_type0_c6x_curve.png
+$PY -m training.plots $C6R docs/img/sprint_type0_c6r_curve.png
 echo done
