@@ -161,13 +161,8 @@ def _embedded_setup(trainer: Any, unum: int, side: str):
 
 def _inspect(args: argparse.Namespace) -> int:
     from agent.inspect_trace import inspect_trace
-    from agent.trace_file import TraceError
 
-    try:
-        report = inspect_trace(args.trace)
-    except TraceError as e:
-        print(f"agent: {e}", file=sys.stderr)
-        return 2
+    report = inspect_trace(args.trace)
     print(json.dumps(report, default=str) if args.json else json.dumps(report, indent=2, default=str))
     return 0
 
@@ -195,6 +190,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from agent.connection import ConnectionLost, InitFailed
     from agent.policy.metadata import ModelError
+    from agent.trace_file import TraceError
     from behaviors.registry import UnknownBehavior
 
     old = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -214,7 +210,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InitFailed as e:
         print(f"agent: init failed: {e}", file=sys.stderr)
         return 4
-    except (ModelError, UnknownBehavior, FileNotFoundError) as e:
+    except (ModelError, UnknownBehavior, TraceError, FileNotFoundError) as e:
         print(f"agent: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

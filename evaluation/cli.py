@@ -22,7 +22,7 @@ from typing import Any, Sequence
 
 from agent.cli_args import port
 from agent.handover_gate import MAX_WAIT_STEPS
-from training.config import SPRINT_START_MODES
+from training.config import SPRINT_START_MODES, RandomizationConfig, parse_overrides
 
 log = logging.getLogger("evaluation.cli")
 
@@ -77,12 +77,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     from evaluation import evaluate as E
 
     progress = not args.no_progress
-    try:
-        randomize = json.loads(args.randomize) if args.randomize else None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"--randomize is not JSON: {e}") from None
-    if randomize is not None and not isinstance(randomize, dict):
-        raise ValueError("--randomize must be a JSON object")
+    randomize = parse_overrides("--randomize", args.randomize, RandomizationConfig) if args.randomize else None
     if args.cmd == "stop" and args.gate_acc_y is not None and args.gate_lean_deg is None:
         raise ValueError("--gate-acc-y needs --gate-lean-deg")
     if args.host is not None:

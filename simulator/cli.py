@@ -24,6 +24,7 @@ from typing import Any, Callable
 
 from agent.cli_args import port
 from agent.perception import PLAY_MODES
+from agent.trace_file import TraceError
 
 log = logging.getLogger(__name__)
 
@@ -139,14 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "serve":
             return _serve(args)
         if args.command == "replay":
-            from agent.trace_file import TraceError
-            from simulator.replay import run_replay
-
-            try:
-                result = run_replay(args.trace)
-            except TraceError as e:
-                print(f"agent-sim: {e}", file=sys.stderr)
-                return 2
+            result = _lazy("simulator.replay", "run_replay")(args.trace)
             _print_result(result, args.json)
             return 0
         if args.command == "bench":
@@ -156,7 +150,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RuntimeError as e:
         print(f"agent-sim: {e}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, IsADirectoryError) as e:
+    except (FileNotFoundError, IsADirectoryError, TraceError) as e:  # missing file, not a trace
         print(f"agent-sim: {e}", file=sys.stderr)
         return 2
     return 1

@@ -27,7 +27,7 @@ import logging
 import shlex
 import signal
 import sys
-from dataclasses import fields, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -76,24 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _overrides(flag: str, text: str, config: Any) -> dict[str, Any]:
-    """The JSON object of a ``--*-config`` flag, its keys checked against ``config``'s fields (ValueError names them)."""
-    try:
-        over = json.loads(text)
-    except ValueError as e:
-        raise ValueError(f"{flag}: not valid JSON ({e})") from None
-    if not isinstance(over, dict):
-        raise ValueError(f"{flag} must be a JSON object")
-    names = [f.name for f in fields(config)]
-    unknown = sorted(set(over) - set(names))
-    if unknown:
-        raise ValueError(f"{flag}: unknown keys {unknown} (known: {', '.join(names)})")
-    return over
-
-
 def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[Any, Any, Any]:
     """The run's PPO, task and randomization configs: the resumed state's, then the CLI overrides (ValueError on bad input)."""
-    from training.config import PPOConfig, RandomizationConfig, SprintConfig, StopConfig, from_dict
+    from training.config import PPOConfig, RandomizationConfig, SprintConfig, StopConfig, from_dict, parse_overrides
 
     if state is not None:
         ppo = from_dict(PPOConfig, state["ppo"])
@@ -105,11 +90,11 @@ def _configs(args: argparse.Namespace, state: dict[str, Any] | None) -> tuple[An
         task = SprintConfig() if args.task == "sprint" else StopConfig()
         rand = RandomizationConfig()
     if args.randomize:
-        rand = replace(rand, **_overrides("--randomize", args.randomize, rand))
+        rand = replace(rand, **parse_overrides("--randomize", args.randomize, rand))
     if args.task_config:
-        task = replace(task, **_overrides("--task-config", args.task_config, task))
+        task = replace(task, **parse_overrides("--task-config", args.task_config, task))
     if args.ppo_config:
-        over = _overrides("--ppo-config", args.ppo_config, ppo)
+        over = parse_overrides("--ppo-config", args.ppo_config, ppo)
         flags = {"n_envs": "--envs", "n_workers": "--workers", "n_steps": "--n-steps", "total_steps": "--steps"}
         given = sorted(set(over) & set(flags))
         if given:
@@ -245,10 +230,11 @@ def main(argv: list[str] | None = None) -> int:
     gait_params = clone_cfg = None
     if args.init_gait is not None or args.init_stop:
         from training.clone import CloneConfig, load_gait_params
+        from training.config import parse_overrides
 
         try:
             gait_params = load_gait_params(args.init_gait) if args.init_gait is not None else None
-            clone_cfg = replace(CloneConfig(), **_overrides("--clone-config", args.clone_config or "{}", CloneConfig()))
+            clone_cfg = replace(CloneConfig(), **parse_overrides("--clone-config", args.clone_config or "{}", CloneConfig()))
         except (ValueError, TypeError) as e:
             log.error("%s", e)
             return 2

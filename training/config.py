@@ -6,6 +6,7 @@ plain dicts (``asdict``) for the run's JSON files and the exported metadata.
 
 from __future__ import annotations
 
+import json
 import numbers
 from dataclasses import asdict, dataclass, fields
 from typing import Any
@@ -196,6 +197,22 @@ class PPOConfig:
 def to_dict(obj: Any) -> dict[str, Any]:
     """A JSON-friendly dict of a config dataclass."""
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(obj).items()}
+
+
+def parse_overrides(flag: str, text: str, config: Any) -> dict[str, Any]:
+    """The JSON object a command-line flag gives for ``config`` (a config dataclass or instance), its keys
+    checked against the fields; ValueError names the flag and, for unknown keys, the known ones."""
+    try:
+        over = json.loads(text)
+    except ValueError as e:
+        raise ValueError(f"{flag}: not valid JSON ({e})") from None
+    if not isinstance(over, dict):
+        raise ValueError(f"{flag} must be a JSON object")
+    names = [f.name for f in fields(config)]
+    unknown = sorted(set(over) - set(names))
+    if unknown:
+        raise ValueError(f"{flag}: unknown keys {unknown} (known: {', '.join(names)})")
+    return over
 
 
 def from_dict(cls: type, data: dict[str, Any]) -> Any:

@@ -34,7 +34,7 @@ import numpy as np
 
 from agent.robot import nao
 from training.cmaes import CMAES
-from training.config import RandomizationConfig, SprintConfig
+from training.config import RandomizationConfig, SprintConfig, parse_overrides
 from training.envs import STEP_S, make_vec_env
 from training.gait import PARAM_NAMES, PeriodicGait, initial_params, param_scales
 
@@ -135,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         fixed = parse_fixed(args.fix)
+        rand = RandomizationConfig(**parse_overrides("--randomize", args.randomize, RandomizationConfig)) if args.randomize \
+            else RandomizationConfig()
     except ValueError as e:
         parser.error(str(e))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -163,7 +165,6 @@ def main(argv: list[str] | None = None) -> int:
             best = json.loads(best_file.read_text())
         log.info("resumed at generation %d (best %.3f)", es.generation, best["fitness"])
     w = GaitFitness()
-    rand = RandomizationConfig(**json.loads(args.randomize)) if args.randomize else RandomizationConfig()
     cfg = SprintConfig(time_limit_s=args.episode_s)  # truncation on the last step reports the displacement
     n_rows = (es.lam + 1) * args.repeats  # candidates + the current mean
     n_envs = -(-n_rows // max(args.workers, 1)) * max(args.workers, 1)  # padded with copies of the mean
