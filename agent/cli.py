@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from agent.cli_args import port, unum
+from agent.cli_args import count, port, robot_type, seconds_or_zero, unum
 
 log = logging.getLogger("agent")
 
@@ -49,7 +49,7 @@ def add_player_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--monitor-port", type=port, default=3200, help="monitor/trainer port (default 3200)")
     p.add_argument("--team", default="Sprinters", help="team name")
     p.add_argument("--unum", type=unum, default=0, help="uniform number 1-11 (0: the server picks)")
-    p.add_argument("--robot-type", type=int, default=0, choices=range(5), help="NAO type 0-4")
+    p.add_argument("--robot-type", type=robot_type, default=0, help="NAO type 0-4")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--sync", dest="sync", action="store_true", default=None, help="sync mode: (syn) every cycle")
     mode.add_argument("--realtime", dest="sync", action="store_false", help="real-time mode (default with --host)")
@@ -63,9 +63,9 @@ def add_player_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stop-gate-acc-y", type=float, default=None,
                    help="with --stop-gate-lean-deg: also wait while the accelerometer's forward (torso y) value is above "
                         "this (m/s^2)")
-    p.add_argument("--stop-gate-max-steps", type=int, default=None,
+    p.add_argument("--stop-gate-max-steps", type=count, default=None,
                    help="policy steps (60 ms) a due stop waits at most for the gate (default: the stop model's, else 4)")
-    p.add_argument("--seconds", type=float, default=10.0, help="run length in simulation seconds (0: until GameOver)")
+    p.add_argument("--seconds", type=seconds_or_zero, default=10.0, help="run length in simulation seconds (0: until GameOver)")
     p.add_argument("--models-dir", type=Path, default=None, help="policy folder (default models/)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--log-level", default="WARNING", help="DEBUG, INFO, WARNING, ERROR")

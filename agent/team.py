@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from agent.cli_args import port
+from agent.cli_args import port, robot_types, seconds_or_zero
 
 log = logging.getLogger(__name__)
 
@@ -130,9 +130,9 @@ def add_team_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", type=port, default=3100)
     p.add_argument("--team", default="Sprinters")
     p.add_argument("--players", type=int, default=MAX_PLAYERS)
-    p.add_argument("--types", default=None, help="robot type per player, comma separated (e.g. 0,1,1,2,...)")
+    p.add_argument("--types", type=robot_types, default=None, help="robot type per player, comma separated (e.g. 0,1,1,2,...)")
     p.add_argument("--behavior", default="sprint")
-    p.add_argument("--seconds", type=float, default=0.0, help="run length per player (0: until GameOver)")
+    p.add_argument("--seconds", type=seconds_or_zero, default=0.0, help="run length per player (0: until GameOver)")
     p.add_argument("--sync", action="store_true", help="players use sync mode (default real-time)")
     p.add_argument("--models-dir", type=Path, default=None)
     p.add_argument("--detach", action="store_true", help="start in the background and exit")
@@ -143,9 +143,8 @@ def add_team_options(p: argparse.ArgumentParser) -> None:
 
 def run_team(args: argparse.Namespace) -> int:
     """Launch the players; returns 0 when all of them (or, detached, their launch) succeeded."""
-    types = [int(t) for t in args.types.split(",")] if args.types else None
     try:
-        plans = plan_team(args.players, types, behavior=args.behavior, models_dir=args.models_dir)
+        plans = plan_team(args.players, args.types, behavior=args.behavior, models_dir=args.models_dir)
     except ValueError as e:
         print(f"agent team: {e}", file=sys.stderr)
         return 2

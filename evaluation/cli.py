@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from agent.cli_args import port
+from agent.cli_args import count, port, positive_float, positive_int
 from agent.handover_gate import MAX_WAIT_STEPS
 from training.config import SPRINT_START_MODES, RandomizationConfig, parse_overrides
 
@@ -36,8 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--json", action="store_true", help="print the result as one JSON object")
         s.add_argument("--out", type=Path, default=None, help="also write the JSON result to this file")
         s.add_argument("--plots", type=Path, default=None, help="write PNG figures into this directory")
-        s.add_argument("--workers", type=int, default=2, help="worker processes (embedded simulator)")
-        s.add_argument("--batch", type=int, default=50, help="robots simulated together per batch")
+        s.add_argument("--workers", type=count, default=2, help="worker processes (embedded simulator)")
+        s.add_argument("--batch", type=positive_int, default=50, help="robots simulated together per batch")
         s.add_argument("--seed", type=int, default=0)
         s.add_argument("--nice", type=int, default=0, help="niceness increment of the workers")
         s.add_argument("--no-progress", action="store_true")
@@ -49,9 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("sprint", help="falls, Fig. 3, magmaChallenge speed, 28 m speed, heading, flight, Fig. 4a")
     s.add_argument("--model", type=Path, required=True)
-    s.add_argument("--episodes", type=int, default=1000)
-    s.add_argument("--magma-episodes", type=int, default=None, help="magmaChallenge runs (default: --episodes)")
-    s.add_argument("--max-time-s", type=float, default=20.0, help="time limit of a 28 m episode")
+    s.add_argument("--episodes", type=positive_int, default=1000)
+    s.add_argument("--magma-episodes", type=count, default=None, help="magmaChallenge runs (default: --episodes)")
+    s.add_argument("--max-time-s", type=positive_float, default=20.0, help="time limit of a 28 m episode")
     s.add_argument("--start", choices=SPRINT_START_MODES, default="placed",
                    help="embedded simulator: placed at rest in the start pose (the paper's), or keyframe = standing, then "
                         "the runtime's sprint_pose crouch, as the agent starts in a match; episodes begin at the hand-over")
@@ -59,13 +59,13 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("stop", help="Fig. 5 sweep over running extents")
     t.add_argument("--sprint-model", type=Path, required=True)
     t.add_argument("--stop-model", type=Path, required=True)
-    t.add_argument("--episodes-per-extent", type=int, default=100)
+    t.add_argument("--episodes-per-extent", type=positive_int, default=100)
     t.add_argument("--extents", default="0.42:1.80:0.06", help="a:b:step (inclusive) or a,b,c (s)")
     t.add_argument("--gate-lean-deg", type=float, default=None,
                    help="gated hand-over: at the first policy step from the extent whose world-model forward lean "
                         "is at most this (deg), as agent --stop-gate-lean-deg does (default: the gate stored in the stop "
                         "model, if any)")
-    t.add_argument("--gate-max-steps", type=int, default=None, help=f"gated hand-over: policy steps (60 ms) it may wait at most (default: the stop model's, else {MAX_WAIT_STEPS})")
+    t.add_argument("--gate-max-steps", type=count, default=None, help=f"gated hand-over: policy steps (60 ms) it may wait at most (default: the stop model's, else {MAX_WAIT_STEPS})")
     t.add_argument("--no-gate", action="store_true", help="hand over at the extent even if the stop model records a gate")
     t.add_argument("--gate-acc-y", type=float, default=None,
                    help="gated hand-over: also wait while the accelerometer's forward (torso y) value is above this (m/s^2)")

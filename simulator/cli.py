@@ -22,7 +22,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any, Callable
 
-from agent.cli_args import port
+from agent.cli_args import port, positive_float, positive_int
 from agent.perception import PLAY_MODES
 from agent.trace_file import TraceError
 
@@ -49,7 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--vision-cheats", action="store_true", help="add mypos/myorien/ballpos to See")
     s.add_argument("--seed", type=int, default=0, help="seed of every random draw (noise, beam, referee)")
     s.add_argument("--play-mode", default="BeforeKickOff", choices=PLAY_MODES, help="initial play mode")
-    s.add_argument("--sync-timeout", type=float, default=1.0, metavar="S",
+    s.add_argument("--sync-timeout", type=positive_float, default=1.0, metavar="S",
                    help="seconds to wait for a late (syn) before stepping without it (default 1.0)")
 
     r = sub.add_parser("replay", parents=[common], help="replay a real-server trace and compare")
@@ -57,8 +57,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print one JSON object")
 
     b = sub.add_parser("bench", parents=[common], help="physics throughput")
-    b.add_argument("--robots", type=int, default=1)
-    b.add_argument("--seconds", type=float, default=5.0)
+    b.add_argument("--robots", type=positive_int, default=1)
+    b.add_argument("--seconds", type=positive_float, default=5.0)
     b.add_argument("--json", action="store_true", help="print one JSON object")
     return p
 

@@ -151,3 +151,31 @@ def test_simulator_refuses_an_out_of_range_port(capsys):
     with pytest.raises(SystemExit) as e:
         sim_main(["--agent-port", "99999"])
     assert e.value.code == 2 and "argument --agent-port: 99999 is not a TCP port" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("prog, argv, message", [
+    ("agent", ["--robot-type", "9"], "argument --robot-type: 9 is not a NAO robot type (0-4)"),
+    ("agent", ["--seconds", "-1"], "argument --seconds: -1 is not a duration in seconds"),
+    ("agent", ["team", "--types", "0,x,1", "--dry-run"], "argument --types: 'x' is not a NAO robot type"),
+    ("agent", ["team", "--types", "0,1,5", "--dry-run"], "argument --types: 5 is not a NAO robot type (0-4)"),
+    ("agent-train", ["sprint", "--out", "unused", "--robot-type", "9"], "argument --robot-type: 9 is not a NAO robot type (0-4)"),
+    ("agent-train", ["sprint", "--out", "unused", "--envs", "0"], "argument --envs: 0 is not a positive integer (>= 1)"),
+    ("agent-train", ["sprint", "--out", "unused", "--workers", "-1"], "argument --workers: -1 is not a non-negative integer (>= 0)"),
+    ("agent-train", ["sprint", "--out", "unused", "--checkpoint-minutes", "nan"], "argument --checkpoint-minutes: 'nan' is not a finite number"),
+    ("agent-train", ["sprint", "--out", "unused", "--action-std", "0"], "argument --action-std: 0 is not a positive number (> 0)"),
+    ("agent-eval", ["sprint", "--model", "m.onnx", "--episodes", "0"], "argument --episodes: 0 is not a positive integer (>= 1)"),
+    ("agent-eval", ["stop", "--sprint-model", "a", "--stop-model", "b", "--batch", "0"], "argument --batch: 0 is not a positive integer"),
+    ("agent-sim", ["bench", "--robots", "0"], "argument --robots: 0 is not a positive integer (>= 1)"),
+    ("agent-sim", ["bench", "--seconds", "0"], "argument --seconds: 0 is not a positive number (> 0)"),
+])
+def test_bad_counts_types_and_durations_are_usage_errors(prog, argv, message, capsys):
+    """Before: a worker traceback (robot type 9, --envs 0: ZeroDivisionError), an IndexError
+    (agent-sim bench --robots 0), int('x') (agent team --types) or an empty run (--episodes 0)."""
+    from evaluation.cli import main as eval_main
+    from simulator.cli import main as sim_main
+    from training.cli import main as train_main
+
+    entry = {"agent": main, "agent-train": train_main, "agent-eval": eval_main, "agent-sim": sim_main}[prog]
+    with pytest.raises(SystemExit) as e:
+        entry(argv)
+    assert e.value.code == 2 and message in capsys.readouterr().err

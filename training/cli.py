@@ -31,6 +31,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from agent.cli_args import count, positive_float, positive_int, robot_type
+
 log = logging.getLogger("training.cli")
 
 DEFAULT_STEPS = {"sprint": 200_000_000, "stop": 40_000_000}  # paper §3.4
@@ -40,19 +42,19 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``agent-train`` argument parser."""
     p = argparse.ArgumentParser(prog="agent-train", description="Train a NAO skill (sprint/stop) with PPO in the embedded simulator.")
     p.add_argument("task", choices=("sprint", "stop"))
-    p.add_argument("--robot-type", type=int, default=None, help="heterogeneous NAO type 0-4 (default 0, or the resumed run's)")
-    p.add_argument("--steps", type=int, default=None, help="total control steps of the run (default: paper's 200M sprint / 40M stop)")
+    p.add_argument("--robot-type", type=robot_type, default=None, help="heterogeneous NAO type 0-4 (default 0, or the resumed run's)")
+    p.add_argument("--steps", type=positive_int, default=None, help="total control steps of the run (default: paper's 200M sprint / 40M stop)")
     p.add_argument("--out", type=Path, required=True, help="run directory (checkpoint/, progress.csv, tb/)")
     p.add_argument("--resume", type=Path, default=None, help="run or checkpoint directory to continue from")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--envs", type=int, default=None, help="parallel robots (default 32)")
-    p.add_argument("--workers", type=int, default=None, help="simulation processes (default 2; 0 = in-process)")
-    p.add_argument("--n-steps", type=int, default=None, help="rollout length per env (default: 4096 / envs, at least 1 rollout of 4096)")
+    p.add_argument("--envs", type=positive_int, default=None, help="parallel robots (default 32)")
+    p.add_argument("--workers", type=count, default=None, help="simulation processes (default 2; 0 = in-process)")
+    p.add_argument("--n-steps", type=positive_int, default=None, help="rollout length per env (default: 4096 / envs, at least 1 rollout of 4096)")
     p.add_argument("--sprint-model", type=Path, default=None, help="stop task: ONNX sprint policy run before the hand-over")
     p.add_argument("--zpredictor", type=Path, default=None,
                    help="fitted z-predictor JSON (training.zpredictor) for the world model's torso height "
                         "(default: leg kinematics, or the resumed run's); the export names it in the metadata")
-    p.add_argument("--checkpoint-minutes", type=float, default=5.0)
+    p.add_argument("--checkpoint-minutes", type=positive_float, default=5.0)
     p.add_argument("--randomize", type=str, default="", help="JSON dict of training.config.RandomizationConfig fields")
     p.add_argument("--task-config", default=None, help='JSON overrides of the task config, e.g. \'{"start_mode": "keyframe"}\'')
     p.add_argument("--ppo-config", default=None,
@@ -69,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "robot type's policy of the same task (other observation/action layouts are mapped by name: "
                         "training.transfer)")
     p.add_argument("--clone-config", default=None, help="JSON overrides of training.clone.CloneConfig")
-    p.add_argument("--action-std", type=float, default=None,
+    p.add_argument("--action-std", type=positive_float, default=None,
                    help="set the policy's action std (x units, every joint) before training, e.g. to explore again "
                         "on --resume once PPO has shrunk it; recorded in run.json")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")

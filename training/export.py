@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from agent.cli_args import count
 from agent.policy.metadata import PolicyMetadata
 from agent.policy.onnx_policy import INPUT_NAME, OUTPUT_NAME, store_metadata
 from training.checkpoint import INIT_KEYS, checkpoint_dir, read_state
@@ -159,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("checkpoint", type=Path, help="run directory or its checkpoint/ directory")
     p.add_argument("out", type=Path, help="output .onnx file")
     p.add_argument("--orientation-bias-deg", type=float, default=None, help="override the measured heading bias correction")
-    p.add_argument("--measure-bias", type=int, default=0, metavar="EPISODES",
+    p.add_argument("--measure-bias", type=count, default=0, metavar="EPISODES",
                    help="sprint: measure the heading bias over this many episodes and store it (paper §4.1)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from agent.cli_args import robot_type
 from agent.robot import nao
 from training.cmaes import CMAES
 from training.config import RandomizationConfig, SprintConfig, parse_overrides
@@ -95,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m training.gait_search", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--resume", action="store_true", help="continue from OUT/state.json")
-    p.add_argument("--robot-type", type=int, default=0)
+    p.add_argument("--robot-type", type=robot_type, default=0)
     p.add_argument("--generations", type=int, default=150)
     p.add_argument("--popsize", type=int, default=24)
     p.add_argument("--repeats", type=int, default=2)

@@ -44,6 +44,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from agent.cli_args import positive_int, robot_type
 from agent.robot import RobotSpec, nao
 from agent.worldmodel import LegKinematicsZ, ZFeatures
 from agent.worldmodel.zpredictor import LINEAR_FORMAT, LinearZPredictor, ZPredictorFileError, base_variables, feature_matrix
@@ -320,13 +321,13 @@ def main(argv: list[str] | None = None) -> int:
     """Collect data, fit and save the linear torso-height predictor (or, with ``--evaluate``,
     only measure a saved one on fresh held-out rollouts); returns the exit status."""
     p = argparse.ArgumentParser(prog="python -m training.zpredictor", description="Fit the paper's linear torso-height predictor.")
-    p.add_argument("--robot-type", type=int, default=0)
+    p.add_argument("--robot-type", type=robot_type, default=0)
     p.add_argument("--out", type=Path, default=None, help="where to save the fit (required unless --evaluate)")
     p.add_argument("--evaluate", type=Path, default=None, metavar="PREDICTOR",
                    help="do not fit: print the held-out MAE of this saved predictor as JSON")
     p.add_argument("--sprint-model", type=Path, default=None, help="ONNX sprint policy for running samples")
-    p.add_argument("--robots", type=int, default=32)
-    p.add_argument("--cycles", type=int, default=1500, help="server cycles per robot (training set; the test set is half)")
+    p.add_argument("--robots", type=positive_int, default=32)
+    p.add_argument("--cycles", type=positive_int, default=1500, help="server cycles per robot (training set; the test set is half)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-features", type=int, default=80)
     args = p.parse_args(argv)
