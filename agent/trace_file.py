@@ -22,7 +22,10 @@ def read_trace(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     replay cannot skip a cycle without shifting every later one. A ``recv`` the perception
     parser rejects is the caller's to count (a malformed server message, not a broken file).
     """
-    lines = Path(path).read_text().splitlines()
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError as e:
+        raise TraceError(f"{path}: not a text file, not a trace (byte {e.start} is not UTF-8)") from None
     if not lines:
         raise TraceError(f"{path}: empty file, not a trace")
     try:

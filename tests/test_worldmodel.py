@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,3 +168,6 @@ def test_inspect_refuses_a_file_that_is_not_a_trace(tmp_path, capsys):
     bad.write_text('{"trace": "x"}\n{"i": 0, "send": "(syn)"}\n')
     assert main(["inspect", str(bad), "--json"]) == 2
     assert f"{bad}:2: not a trace record (no 'recv' message)" in capsys.readouterr().err
+    model = Path(__file__).resolve().parents[1] / "models" / "sprint_type0.onnx"  # a binary file given by mistake
+    assert main(["inspect", str(model)]) == 2
+    assert f"{model}: not a text file, not a trace" in capsys.readouterr().err
