@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from agent.cli_args import count, port, robot_type, seconds_or_zero, unum
+from agent.robot import LANDMARKS
 
 log = logging.getLogger("agent")
 
@@ -31,6 +32,13 @@ ALIASES = {"sprint-stop": "sprint"}
 #: Where the embedded run places the robot: team frame x, y (m), heading (deg, 0 = +x).
 EMBEDDED_START = (-14.0, 0.0, 0.0)
 PLACEMENT_CYCLES = 5  # the trainer move is re-sent this many cycles (as the recordings did)
+#: Half length and half width of the field, m: its corner flags (F1R etc.) stand there.
+_FIELD_HALF_M = (max(abs(p[0]) for k, p in LANDMARKS.items() if k.startswith("F")),
+                 max(abs(p[1]) for k, p in LANDMARKS.items() if k.startswith("F")))
+
+
+def _on_field(x_m: float, y_m: float) -> bool:
+    return abs(x_m) <= _FIELD_HALF_M[0] and abs(y_m) <= _FIELD_HALF_M[1]
 
 
 def start_embedded_server(*, sync: bool = True, host: str = "127.0.0.1", seed: int = 0) -> Any:
@@ -180,8 +188,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(args_list)
     if getattr(args, "stop_gate_acc_y", None) is not None and args.stop_gate_lean_deg is None:
         parser.error("--stop-gate-acc-y needs --stop-gate-lean-deg")
-    if getattr(args, "stop_gate_max_steps", None) is not None and args.stop_gate_max_steps < 0:
-        parser.error("--stop-gate-max-steps must be >= 0")
+    if getattr(args, "behavior", None) == "sprint-stop" and args.target is None:
+        parser.error("--behavior sprint-stop needs --target X Y (the team-frame point to stop at)")
+    if getattr(args, "target", None) is not None and not _on_field(*args.target):
+        parser.error(f"--target {args.target[0]:g} {args.target[1]:g} is off the field "
+                     f"(|x| <= {_FIELD_HALF_M[0]:g} m, |y| <= {_FIELD_HALF_M[1]:g} m)")
     models = getattr(args, "models_dir", None)
     if models is not None and not models.is_dir():
         what = "a file, not a folder" if models.exists() else "no such folder"

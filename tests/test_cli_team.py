@@ -156,6 +156,8 @@ def test_simulator_refuses_an_out_of_range_port(capsys):
 @pytest.mark.parametrize("prog, argv, message", [
     ("agent", ["--robot-type", "9"], "argument --robot-type: 9 is not a NAO robot type (0-4)"),
     ("agent", ["--seconds", "-1"], "argument --seconds: -1 is not a duration in seconds"),
+    ("agent", ["--behavior", "sprint-stop"], "--behavior sprint-stop needs --target X Y"),
+    ("agent", ["--target", "100", "0"], "--target 100 0 is off the field (|x| <= 15 m, |y| <= 10 m)"),
     ("agent", ["team", "--types", "0,x,1", "--dry-run"], "argument --types: 'x' is not a NAO robot type"),
     ("agent", ["team", "--types", "0,1,5", "--dry-run"], "argument --types: 5 is not a NAO robot type (0-4)"),
     ("agent-train", ["sprint", "--out", "unused", "--robot-type", "9"], "argument --robot-type: 9 is not a NAO robot type (0-4)"),
