@@ -401,7 +401,7 @@ $PY benchmarks/gait_limits.py --models runs/sprint_type0_c6/sprint_{clone,5.0M}.
     runs/sprint_type0_gait/sprint_for_stop.onnx --out benchmarks/gait_limits_type0_c6_early.json > /dev/null
 for m in clone 5.0M; do sprint_screen sprint_type0_c6 $m placed 50; done
 for m in 4.1M 7.7M 10.6M 14.4M; do sprint_screen sprint_type0_c6b $m placed 50; done
-sprint_screen sprint_type0_gait for_stop placed 50   # the old lineage at 10.04M
+sprint_screen sprint_type0_gait for_stop placed 50   # the old lineage at 2.92M (its metadata's steps)
 $PY -m training.plots runs/sprint_type0_c6 docs/img/sprint_type0_c6_curve.png
 for m in 11.2M 12.2M; do  # type 4's stop resumed 10.14M -> 12.32M (focus 0.35): seed 7's one stop fall stays
   for sd in 7 0; do stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 100 $sd eval_stop_type4_for26_${m}_vs_26.1M_top_seed$sd; done

@@ -35,3 +35,21 @@ def test_the_177m_sprint_runs_at_the_speed_clamp_at_five_policy_steps_per_gait_c
     # wrong cycle's motion would show up here as blocked arm joints
     assert max(r["joints"][n]["blocked"] for n in ("laj1", "laj3", "raj1", "raj3")) < 0.02
     assert "hj1" not in r["joints"]  # the head only gets its +-0.01 rad/s keep-alive
+
+
+def test_lineage_plot_reads_steps_from_the_exports_metadata(benchmark_module, tmp_path) -> None:
+    """``benchmarks/plot_gait_lineages.py`` on committed gait_limits results: each export's PPO
+    steps come from its ONNX metadata (the 6-step lineage's 32.7M export: 32,677,888 steps)."""
+    g = benchmark_module("plot_gait_lineages")
+    inputs = [ROOT / "benchmarks" / "gait_limits_type0_c6x.json", ROOT / "benchmarks" / "gait_limits_type0_lineage.json"]
+    points = g.gait_points(inputs, [("6-step", "runs/sprint_type0_c6"), ("5-step", "runs/sprint_type0_")],
+                           exclude={"runs/sprint_type0_c6b/sprint_14.4M.onnx"})
+    by_model = {p["model"]: p for p in points}
+    assert "runs/sprint_type0_c6b/sprint_14.4M.onnx" not in by_model
+    c6x = by_model["runs/sprint_type0_c6x/sprint_32.7M.onnx"]
+    assert c6x["lineage"] == "6-step" and 32.6e6 < c6x["steps"] < 32.7e6
+    assert c6x["m_per_deg"] == pytest.approx(c6x["stride_m"] / c6x["hip_swing_deg"])
+    shipped = by_model["runs/sprint_type0_std09/sprint_177.5M.onnx"]
+    assert shipped["lineage"] == "5-step" and 177.4e6 < shipped["steps"] < 177.6e6
+    assert [p["steps"] for p in points] == sorted(p["steps"] for p in points)
+    assert g.plot(points, tmp_path / "lineages.png").stat().st_size > 10_000
