@@ -581,3 +581,19 @@ def test_bad_command_line_input_is_refused_with_its_flag(flag, text, message, tm
     assert main(["sprint", "--steps", "4096", "--envs", "16", "--workers", "0", "--out", str(out), "--no-progress",
                  flag, text]) == 2
     assert message in caplog.text and not out.exists()
+
+
+@pytest.mark.parametrize("model, robot_type, message", [
+    ("tests/does_not_exist.onnx", "0", "model file not found"),
+    ("models/stop_type0.onnx", "0", "made for behaviour 'stop', not 'sprint'"),
+    ("models/sprint_type0.onnx", "1", "robot type 0 != 1"),
+])
+def test_stop_training_refuses_a_bad_sprint_model_before_starting(model, robot_type, message, tmp_path, caplog):
+    """Before: the env workers crashed on it (a ConnectionResetError traceback in the trainer)."""
+    from training.cli import main
+
+    out = tmp_path / "refused"
+    root = Path(__file__).resolve().parents[1]
+    assert main(["stop", "--steps", "4096", "--envs", "16", "--workers", "0", "--out", str(out), "--no-progress",
+                 "--robot-type", robot_type, "--sprint-model", str(root / model)]) == 2
+    assert f"sprint model: {root / model}: " in caplog.text and message in caplog.text and not out.exists()

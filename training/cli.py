@@ -213,6 +213,15 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, TypeError) as e:  # bad --randomize / --task-config JSON or keys, no sprint model
         log.error("%s", e)
         return 2
+    if args.task == "stop":  # the envs' workers load it; refuse a bad file here, with its name, not as a worker crash
+        from agent.policy.onnx_policy import load_policy
+        from agent.robot import nao
+
+        try:
+            load_policy(task_cfg.sprint_model, nao(robot_type), behavior="sprint")
+        except ValueError as e:  # ModelError: missing, unreadable, or not a sprint of this robot type
+            log.error("sprint model: %s", e)
+            return 2
     if args.action_std is not None and not (0.0 < args.action_std <= 1.0):
         log.error("--action-std must be in (0, 1], got %s", args.action_std)
         return 2
