@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -190,3 +192,15 @@ def test_gait_search_fix_holds_a_parameter_and_a_resume_must_name_it(tmp_path) -
         parse_fixed(["freq=4"])
     with pytest.raises(ValueError, match="not a number"):
         parse_fixed(["freq_hz=fast"])
+
+
+def test_gait_search_refuses_an_init_that_is_not_a_gait_file(tmp_path, capsys) -> None:
+    """A model given as ``--init`` by mistake: a usage error naming it, no run folder (before: a traceback)."""
+    from training.gait_search import main
+
+    model = Path(__file__).resolve().parents[1] / "models" / "sprint_type0.onnx"
+    out = tmp_path / "g"
+    with pytest.raises(SystemExit) as e:
+        main(["--out", str(out), "--init", str(model), "--generations", "1"])
+    assert e.value.code == 2 and f"{model}: not a gait file of training.gait_search" in capsys.readouterr().err
+    assert not out.exists()

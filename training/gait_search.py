@@ -138,15 +138,15 @@ def main(argv: list[str] | None = None) -> int:
         fixed = parse_fixed(args.fix)
         rand = RandomizationConfig(**parse_overrides("--randomize", args.randomize, RandomizationConfig)) if args.randomize \
             else RandomizationConfig()
-    except ValueError as e:
+        x0, scale = initial_params(), param_scales()
+        if args.init is not None:
+            from training.clone import load_gait_params
+
+            x0 = load_gait_params(args.init)
+    except (OSError, ValueError) as e:  # a bad flag, or an --init that is not a gait file
         parser.error(str(e))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     args.out.mkdir(parents=True, exist_ok=True)
-    x0, scale = initial_params(), param_scales()
-    if args.init is not None:
-        from training.clone import load_gait_params
-
-        x0 = load_gait_params(args.init)
     free = np.array([n not in fixed for n in PARAM_NAMES])
     for name, value in fixed.items():
         x0[PARAM_NAMES.index(name)] = value
