@@ -422,5 +422,19 @@ for run in c6x_32.7M c6r_36.8M; do  # the same 50 + 50 runs with every randomisa
 done
 $PY -m training.plots $C6B docs/img/sprint_type0_c6b_curve.png
 $PY -m training.plots $C6X docs/img/sprint_type0_c6x_curve.png
+# session 32: runs/sprint_type0_c6r resumed 38.81M -> 61.26M (randomised); its exports, deterministic and randomised
+$PY benchmarks/gait_limits.py --models $C6R/sprint_{42.2M,47.5M,52.7M,57.2M,61.3M}.onnx \
+    --out benchmarks/gait_limits_type0_c6r.json > /dev/null
+for m in 42.2M 47.5M 52.7M 57.2M 61.3M; do
+  sprint_screen sprint_type0_c6r $m placed 50
+  $BIN/agent-eval sprint --model $C6R/sprint_$m.onnx --episodes 50 --seed 0 --start placed $EV \
+      --randomize "$RAND_ALL" --out benchmarks/eval_sprint_type0_c6r_${m}_placed_50_rand_seed0.json > /dev/null
+done
+$PY benchmarks/bench_randomization.py --model $C6R/sprint_61.3M.onnx --episodes 50 \
+    --out benchmarks/randomization_type0_c6r_61.3M.json > /dev/null
+$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r}.json \
+    --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
+    --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
+    --exclude runs/sprint_type0_c6/sprint_5.0M.onnx --out docs/img/sprint_type0_gait_lineages.png > /dev/null
 $PY -m training.plots $C6R docs/img/sprint_type0_c6r_curve.png
 echo done
