@@ -59,6 +59,8 @@ def plot(points: list[dict[str, Any]], out_png: Path, target_mps: float = 2.45) 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from training.plots import save_png
+
     fig, (ax_v, ax_d) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
     for lineage in dict.fromkeys(p["lineage"] for p in points):  # in order of first appearance
         pts = [p for p in points if p["lineage"] == lineage]
@@ -74,11 +76,7 @@ def plot(points: list[dict[str, Any]], out_png: Path, target_mps: float = 2.45) 
     ax_d.legend(fontsize=8, loc="lower right")
     for ax in (ax_v, ax_d):
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, dpi=110)
-    plt.close(fig)
-    return out_png
+    return save_png(fig, out_png, dpi=110)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,6 +11,7 @@ import json
 import logging
 import sys
 from pathlib import Path
+from typing import Any
 
 log = logging.getLogger(__name__)
 
@@ -52,9 +53,16 @@ def plot_progress(run_dir: Path, out_png: Path, title: str | None = None) -> Pat
         ax.set_xlabel("control steps (millions)")
     hours = p["wall_time_s"][-1] / 3600
     fig.suptitle(title or f"{run_dir.name}: {p['steps'][-1] / 1e6:.2f}M steps, {hours:.2f} h wall clock")
+    return save_png(fig, out_png, dpi=100)
+
+
+def save_png(fig: Any, out_png: Path, dpi: int = 100) -> Path:
+    """Lay out ``fig``, write it to ``out_png`` (creating its folder) and close it; returns the path."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, dpi=100)
+    fig.savefig(out_png, dpi=dpi)
     plt.close(fig)
     return out_png
 
