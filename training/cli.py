@@ -43,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="agent-train", description="Train a NAO skill (sprint/stop) with PPO in the embedded simulator.")
     p.add_argument("task", choices=("sprint", "stop"))
     p.add_argument("--robot-type", type=robot_type, default=None, help="heterogeneous NAO type 0-4 (default 0, or the resumed run's)")
-    p.add_argument("--steps", type=positive_int, default=None, help="total control steps of the run (default: paper's 200M sprint / 40M stop)")
+    p.add_argument("--steps", type=count, default=None, help="total control steps of the run (default: paper's 200M sprint / 40M stop; 0: no PPO steps, e.g. only clone a teacher)")
     p.add_argument("--out", type=Path, required=True, help="run directory (checkpoint/, progress.csv, tb/)")
     p.add_argument("--resume", type=Path, default=None, help="run or checkpoint directory to continue from")
     p.add_argument("--seed", type=int, default=0)
@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "robot type's policy of the same task (other observation/action layouts are mapped by name: "
                         "training.transfer)")
     p.add_argument("--clone-config", default=None, help="JSON overrides of training.clone.CloneConfig")
-    p.add_argument("--action-std", type=positive_float, default=None,
+    p.add_argument("--action-std", type=float, default=None,
                    help="set the policy's action std (x units, every joint) before training, e.g. to explore again "
                         "on --resume once PPO has shrunk it; recorded in run.json")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
