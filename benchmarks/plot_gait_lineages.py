@@ -26,12 +26,9 @@ HALF_CLAMP_DEG_S = 351.77 / 2
 
 def export_steps(model: str) -> int:
     """PPO steps behind an export, from its metadata (``training.steps``)."""
-    import onnxruntime as ort
+    from training.export import read_metadata
 
-    from agent.policy.metadata import PolicyMetadata
-
-    props = ort.InferenceSession(model, providers=["CPUExecutionProvider"]).get_modelmeta().custom_metadata_map
-    return int(PolicyMetadata.from_props(dict(props), source=model).training.get("steps", 0))
+    return int(read_metadata(Path(model)).training.get("steps", 0))
 
 
 def gait_points(paths: list[Path], lineages: list[tuple[str, str]], exclude: set[str]) -> list[dict[str, Any]]:
