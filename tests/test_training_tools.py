@@ -62,6 +62,24 @@ def test_gym_vector_env_view_follows_the_gymnasium_vector_api():
         pytest.fail("no episode ended")
 
 
+def test_env_workers_report_their_own_error_instead_of_dying_unheard():
+    """Before: a worker whose env could not be built, or whose step raised, died with a traceback
+    the trainer never saw; the trainer got a bare ConnectionResetError/EOFError."""
+    from training.config import RandomizationConfig, SprintConfig, StopConfig
+    from training.envs import make_vec_env
+    from training.vec import EnvWorkerError
+
+    with pytest.raises(EnvWorkerError, match=r"env worker 0 failed: NoSuchFile: .*/nonexistent_sprint\.onnx"):
+        make_vec_env("stop", 0, 4, 2, 0, StopConfig(sprint_model="/nonexistent_sprint.onnx"), RandomizationConfig())
+    venv = make_vec_env("sprint", 0, 4, 2, 0, SprintConfig(), RandomizationConfig())
+    try:
+        assert venv.reset().shape == (4, 80)
+        with pytest.raises(EnvWorkerError, match=r"env worker \d failed: ValueError: operands could not be broadcast"):
+            venv.step(np.zeros((4, 7), np.float32))  # 7 actions for a 20-joint robot
+    finally:
+        venv.close()  # returns although the failed worker is gone
+
+
 def test_zpredictor_evaluate_measures_the_shipped_predictor_without_refitting(tmp_path: Path, capsys):
     import json
 

@@ -187,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     from training.config import to_dict
     from training.envs import make_vec_env, run_info
     from training.ppo import build_ppo, load_learner, set_action_std, wrap_normalize
+    from training.vec import EnvWorkerError
 
     try:
         state = read_state(args.resume) if args.resume is not None else None
@@ -258,8 +259,12 @@ def main(argv: list[str] | None = None) -> int:
         except ZPredictorFileError as e:
             log.error("%s", e)
             return 2
-    venv = make_vec_env(args.task, robot_type, ppo_cfg.n_envs, ppo_cfg.n_workers if (args.workers is None or args.workers > 0) else 0,
-                        args.seed + done_steps, task_cfg, rand_cfg, zpredictor=zpredictor)
+    try:
+        venv = make_vec_env(args.task, robot_type, ppo_cfg.n_envs, ppo_cfg.n_workers if (args.workers is None or args.workers > 0) else 0,
+                            args.seed + done_steps, task_cfg, rand_cfg, zpredictor=zpredictor)
+    except EnvWorkerError as e:
+        log.error("could not start the training environments: %s", e)
+        return 1
     tb_dir = str(out / "tb")
     mapped: dict[str, int] | None = None  # training.transfer's counts when --init-from maps another layout
     if state is not None:
@@ -349,6 +354,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as stop:
         log.info("interrupted (%s) at %d steps; writing a final checkpoint", stop or "SIGINT", model.num_timesteps)
         cb.checkpoint()
+    except EnvWorkerError as e:  # the policy and its statistics are intact: keep them for --resume
+        log.error("training stopped at %d steps: %s; writing a final checkpoint", model.num_timesteps, e)
+        cb.checkpoint()
+        return 1
     finally:
         venv.close()
     return 0

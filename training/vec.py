@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -33,6 +34,18 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepRetu
 log = logging.getLogger(__name__)
 
 BatchedEnvFactory = Callable[[int, int], Any]  # (num_envs, seed) -> batched env
+
+
+class EnvWorkerError(RuntimeError):
+    """An env worker process failed: its env could not be built, a command raised, or it died."""
+
+
+class _WorkerFailure:
+    """What a worker sends back instead of a reply when it fails (then it exits)."""
+
+    def __init__(self, error: BaseException) -> None:
+        self.message = f"{type(error).__name__}: {error}"
+        self.traceback = traceback.format_exc()
 
 
 class BatchedVecEnv(VecEnv):
@@ -86,7 +99,12 @@ def _worker(remote: Any, factory: BatchedEnvFactory, num_envs: int, seed: int) -
     import torch  # noqa: F401  (keep the worker single-threaded if torch is imported by the env)
 
     torch.set_num_threads(1)
-    env = factory(num_envs, seed)
+    try:
+        env = factory(num_envs, seed)
+    except Exception as e:  # report it to the parent instead of dying with a traceback it never sees
+        remote.send(_WorkerFailure(e))
+        remote.close()
+        return
     try:
         while True:
             cmd, data = remote.recv()
@@ -115,6 +133,11 @@ def _worker(remote: Any, factory: BatchedEnvFactory, num_envs: int, seed: int) -
                 raise ValueError(f"unknown command {cmd!r}")
     except (KeyboardInterrupt, EOFError):
         pass
+    except Exception as e:
+        try:
+            remote.send(_WorkerFailure(e))
+        except OSError:  # the parent is gone too
+            pass
     finally:
         remote.close()
 
@@ -124,6 +147,8 @@ class SubprocBatchedVecEnv(VecEnv):
 
     ``factory(num_envs, seed)`` must be picklable (a module-level function or a
     ``functools.partial`` of one); worker ``w`` gets seed ``seed + 1000 * w``.
+    A worker that fails (its env cannot be built, a command raises, the process dies)
+    makes the call waiting on it raise ``EnvWorkerError`` with the worker's own error.
     """
 
     def __init__(self, factory: BatchedEnvFactory, num_envs: int, n_workers: int = 2, seed: int = 0, start_method: str = "spawn") -> None:
@@ -139,31 +164,61 @@ class SubprocBatchedVecEnv(VecEnv):
             child.close()
             self._remotes.append(parent)
             self._procs.append(p)
-        self._remotes[0].send(("spaces", None))
-        obs_space, act_space = self._remotes[0].recv()
+        self._closed = False
+        try:
+            self._send(0, ("spaces", None))
+            obs_space, act_space = self._recv(0)
+        except EnvWorkerError:
+            self.close()
+            raise
         super().__init__(num_envs, obs_space, act_space)
         self._seed: int | None = None
-        self._closed = False
+
+    def _recv(self, w: int) -> Any:
+        """Worker ``w``'s reply, or ``EnvWorkerError`` if it failed instead."""
+        try:
+            reply = self._remotes[w].recv()
+        except (EOFError, OSError) as e:
+            self._procs[w].join(timeout=1)
+            raise EnvWorkerError(f"env worker {w} exited without a reply (exit code {self._procs[w].exitcode}): "
+                                 f"{type(e).__name__}") from None
+        if isinstance(reply, _WorkerFailure):
+            log.debug("env worker %d failed:\n%s", w, reply.traceback)
+            raise EnvWorkerError(f"env worker {w} failed: {reply.message}")
+        return reply
+
+    def _send(self, w: int, message: tuple) -> None:
+        try:
+            self._remotes[w].send(message)
+        except OSError:  # a broken pipe: the worker is gone; its exit is reported by _recv
+            pass
+
+    def _shutdown(self) -> None:
+        for p in self._procs:
+            p.join(timeout=5)
+            if p.is_alive():
+                p.terminate()
+        self._closed = True
 
     def _split(self, x: np.ndarray) -> list[np.ndarray]:
         return [x[w * self._per_worker:(w + 1) * self._per_worker] for w in range(len(self._remotes))]
 
     def reset(self) -> np.ndarray:
-        for w, r in enumerate(self._remotes):
-            r.send(("reset", None if self._seed is None else self._seed + 1000 * w))
+        for w in range(len(self._remotes)):
+            self._send(w, ("reset", None if self._seed is None else self._seed + 1000 * w))
         self._seed = None
-        return np.concatenate([r.recv() for r in self._remotes])
+        return np.concatenate([self._recv(w) for w in range(len(self._remotes))])
 
     def seed(self, seed: int | None = None) -> Sequence[None | int]:
         self._seed = seed
         return [None if seed is None else seed + i for i in range(self.num_envs)]
 
     def step_async(self, actions: np.ndarray) -> None:
-        for r, a in zip(self._remotes, self._split(np.asarray(actions, dtype=np.float32))):
-            r.send(("step", a))
+        for w, a in enumerate(self._split(np.asarray(actions, dtype=np.float32))):
+            self._send(w, ("step", a))
 
     def step_wait(self) -> VecEnvStepReturn:
-        parts = [r.recv() for r in self._remotes]
+        parts = [self._recv(w) for w in range(len(self._remotes))]
         obs = np.concatenate([p[0] for p in parts])
         rew = np.concatenate([p[1] for p in parts]).astype(np.float32)
         term = np.concatenate([p[2] for p in parts])
@@ -182,9 +237,7 @@ class SubprocBatchedVecEnv(VecEnv):
                 r.recv()
             except (EOFError, OSError):  # the worker is gone already (e.g. a SIGTERM to the process group)
                 pass
-        for p in self._procs:
-            p.join(timeout=5)
-        self._closed = True
+        self._shutdown()
 
     def _workers_for(self, indices: Any) -> list[int]:
         return sorted({i // self._per_worker for i in self._get_indices(indices)})
@@ -192,20 +245,20 @@ class SubprocBatchedVecEnv(VecEnv):
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         out = []
         for w in self._workers_for(indices):
-            self._remotes[w].send(("getattr", attr_name))
-            out.append(self._remotes[w].recv())
+            self._send(w, ("getattr", attr_name))
+            out.append(self._recv(w))
         return out
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         for w in self._workers_for(indices):
-            self._remotes[w].send(("setattr", (attr_name, value)))
-            self._remotes[w].recv()
+            self._send(w, ("setattr", (attr_name, value)))
+            self._recv(w)
 
     def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
         out = []
         for w in self._workers_for(indices):
-            self._remotes[w].send(("method", (method_name, method_args, method_kwargs)))
-            out.append(self._remotes[w].recv())
+            self._send(w, ("method", (method_name, method_args, method_kwargs)))
+            out.append(self._recv(w))
         return out
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
