@@ -78,6 +78,15 @@ def test_env_workers_report_their_own_error_instead_of_dying_unheard():
             venv.step(np.zeros((4, 7), np.float32))  # 7 actions for a 20-joint robot
     finally:
         venv.close()  # returns although the failed worker is gone
+    venv = make_vec_env("sprint", 0, 4, 2, 0, SprintConfig(), RandomizationConfig())
+    try:
+        venv.reset()
+        venv._procs[1].kill()  # e.g. the kernel's out-of-memory killer
+        venv._procs[1].join(timeout=5)
+        with pytest.raises(EnvWorkerError, match=r"env worker 1 exited without a reply \(exit code -9\)"):
+            venv.step(np.zeros((4, 20), np.float32))
+    finally:
+        venv.close()
 
 
 def test_zpredictor_evaluate_measures_the_shipped_predictor_without_refitting(tmp_path: Path, capsys):
