@@ -432,9 +432,20 @@ for m in 42.2M 47.5M 52.7M 57.2M 61.3M; do
 done
 $PY benchmarks/bench_randomization.py --model $C6R/sprint_61.3M.onnx --episodes 50 \
     --out benchmarks/randomization_type0_c6r_61.3M.json > /dev/null
-$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r}.json \
+# session 33: c6r resumed 62.81M -> 72.53M, then forked with a second action-std reset (0.12) as runs/sprint_type0_c6s
+C6S=runs/sprint_type0_c6s
+S33="$C6R/sprint_67.2M.onnx $C6R/sprint_71.7M.onnx $C6S/sprint_77.5M.onnx $C6S/sprint_81.6M.onnx $C6S/sprint_86.0M.onnx $C6S/sprint_89.9M.onnx $C6S/sprint_93.4M.onnx"
+$PY benchmarks/gait_limits.py --models $S33 --out benchmarks/gait_limits_type0_c6s.json > /dev/null
+for m in $S33; do
+  run=$(basename $(dirname $m)); e=$(basename $m .onnx); e=${e#sprint_}
+  sprint_screen $run $e placed 50
+  $BIN/agent-eval sprint --model $m --episodes 50 --seed 0 --start placed $EV \
+      --randomize "$RAND_ALL" --out benchmarks/eval_${run}_${e}_placed_50_rand_seed0.json > /dev/null
+done
+$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
     --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
     --exclude runs/sprint_type0_c6/sprint_5.0M.onnx --out docs/img/sprint_type0_gait_lineages.png > /dev/null
 $PY -m training.plots $C6R docs/img/sprint_type0_c6r_curve.png
+$PY -m training.plots $C6S docs/img/sprint_type0_c6s_curve.png
 echo done
