@@ -434,7 +434,7 @@ $PY benchmarks/bench_randomization.py --model $C6R/sprint_61.3M.onnx --episodes 
     --out benchmarks/randomization_type0_c6r_61.3M.json > /dev/null
 # session 33: c6r resumed 62.81M -> 72.53M, then forked with a second action-std reset (0.12) as runs/sprint_type0_c6s
 C6S=runs/sprint_type0_c6s
-S33="$C6R/sprint_67.2M.onnx $C6R/sprint_71.7M.onnx $C6S/sprint_77.5M.onnx $C6S/sprint_81.6M.onnx $C6S/sprint_86.0M.onnx $C6S/sprint_89.9M.onnx $C6S/sprint_93.4M.onnx"
+S33="$C6R/sprint_67.2M.onnx $C6R/sprint_71.7M.onnx $C6S/sprint_77.5M.onnx $C6S/sprint_81.6M.onnx $C6S/sprint_86.0M.onnx $C6S/sprint_89.9M.onnx $C6S/sprint_93.4M.onnx $C6S/sprint_96.8M.onnx"
 $PY benchmarks/gait_limits.py --models $S33 --out benchmarks/gait_limits_type0_c6s.json > /dev/null
 for m in $S33; do
   run=$(basename $(dirname $m)); e=$(basename $m .onnx); e=${e#sprint_}
