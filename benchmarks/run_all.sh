@@ -411,15 +411,16 @@ $PY -m training.plots runs/stop_type4_for26 docs/img/stop_type4_for26_curve.png
 # no randomisation, to 32.68M), and from there with every randomisation on (runs/sprint_type0_c6r)
 C6X=runs/sprint_type0_c6x
 RAND_ALL='{"extra_latency_cycles": 2, "friction_scale": 0.2, "mass_scale": 0.05, "com_offset_m": 0.01, "joint_offset_deg": 1.0, "motor_torque_scale": 0.1, "motor_speed_scale": 0.1, "sensor_noise": 1.0, "vision_drop_prob": 0.1, "beam_noise": true, "heading_deg": 10.0}'
+sprint_screen_rand() {  # sprint_screen_rand RUN EXPORT: sprint_screen RUN EXPORT placed 50 with every randomisation on
+  $BIN/agent-eval sprint --model runs/$1/sprint_$2.onnx --episodes 50 --seed 0 --start placed $EV \
+      --randomize "$RAND_ALL" --out benchmarks/eval_${1}_${2}_placed_50_rand_seed0.json > /dev/null
+}
 C6R=runs/sprint_type0_c6r
 $PY benchmarks/gait_limits.py --models $C6B/sprint_14.4M.onnx $C6X/sprint_{22.7M,28.0M,32.7M}.onnx $C6R/sprint_36.8M.onnx \
     --out benchmarks/gait_limits_type0_c6x.json > /dev/null
 for m in 22.7M 28.0M 32.7M; do sprint_screen sprint_type0_c6x $m placed 50; done
 sprint_screen sprint_type0_c6r 36.8M placed 50
-for run in c6x_32.7M c6r_36.8M; do  # the same 50 + 50 runs with every randomisation on
-  $BIN/agent-eval sprint --model runs/sprint_type0_${run%_*}/sprint_${run#*_}.onnx --episodes 50 --seed 0 --start placed $EV \
-      --randomize "$RAND_ALL" --out benchmarks/eval_sprint_type0_${run}_placed_50_rand_seed0.json > /dev/null
-done
+sprint_screen_rand sprint_type0_c6x 32.7M; sprint_screen_rand sprint_type0_c6r 36.8M  # the same 50 + 50, randomised
 $PY -m training.plots $C6B docs/img/sprint_type0_c6b_curve.png
 $PY -m training.plots $C6X docs/img/sprint_type0_c6x_curve.png
 # session 32: runs/sprint_type0_c6r resumed 38.81M -> 61.26M (randomised); its exports, deterministic and randomised
@@ -427,8 +428,7 @@ $PY benchmarks/gait_limits.py --models $C6R/sprint_{42.2M,47.5M,52.7M,57.2M,61.3
     --out benchmarks/gait_limits_type0_c6r.json > /dev/null
 for m in 42.2M 47.5M 52.7M 57.2M 61.3M; do
   sprint_screen sprint_type0_c6r $m placed 50
-  $BIN/agent-eval sprint --model $C6R/sprint_$m.onnx --episodes 50 --seed 0 --start placed $EV \
-      --randomize "$RAND_ALL" --out benchmarks/eval_sprint_type0_c6r_${m}_placed_50_rand_seed0.json > /dev/null
+  sprint_screen_rand sprint_type0_c6r $m
 done
 $PY benchmarks/bench_randomization.py --model $C6R/sprint_61.3M.onnx --episodes 50 \
     --out benchmarks/randomization_type0_c6r_61.3M.json > /dev/null
@@ -439,8 +439,7 @@ $PY benchmarks/gait_limits.py --models $S33 --out benchmarks/gait_limits_type0_c
 for m in $S33; do
   run=$(basename $(dirname $m)); e=$(basename $m .onnx); e=${e#sprint_}
   sprint_screen $run $e placed 50
-  $BIN/agent-eval sprint --model $m --episodes 50 --seed 0 --start placed $EV \
-      --randomize "$RAND_ALL" --out benchmarks/eval_${run}_${e}_placed_50_rand_seed0.json > /dev/null
+  sprint_screen_rand $run $e
 done
 $PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
