@@ -101,11 +101,6 @@ def _worker(remote: Any, factory: BatchedEnvFactory, num_envs: int, seed: int) -
     torch.set_num_threads(1)
     try:
         env = factory(num_envs, seed)
-    except Exception as e:  # report it to the parent instead of dying with a traceback it never sees
-        remote.send(_WorkerFailure(e))
-        remote.close()
-        return
-    try:
         while True:
             cmd, data = remote.recv()
             if cmd == "step":
@@ -133,7 +128,7 @@ def _worker(remote: Any, factory: BatchedEnvFactory, num_envs: int, seed: int) -
                 raise ValueError(f"unknown command {cmd!r}")
     except (KeyboardInterrupt, EOFError):
         pass
-    except Exception as e:
+    except Exception as e:  # building the env or a command: report it instead of dying with a traceback the parent never sees
         try:
             remote.send(_WorkerFailure(e))
         except OSError:  # the parent is gone too
