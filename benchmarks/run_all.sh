@@ -441,10 +441,20 @@ for m in $S33; do
   sprint_screen $run $e placed 50
   sprint_screen_rand $run $e
 done
-$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s}.json \
+$PY -m training.plots $C6R docs/img/sprint_type0_c6r_curve.png
+# session 34: c6s resumed 96.78M -> 105.53M, then forked with a fall penalty of 3 as runs/sprint_type0_c6f3 (-> 119.66M)
+C6F3=runs/sprint_type0_c6f3
+S34="$C6S/sprint_100.1M.onnx $C6S/sprint_104.9M.onnx $C6F3/sprint_109.2M.onnx $C6F3/sprint_113.0M.onnx $C6F3/sprint_116.7M.onnx $C6F3/sprint_119.7M.onnx"
+$PY benchmarks/gait_limits.py --models $S34 --out benchmarks/gait_limits_type0_c6f3.json > /dev/null
+for m in $S34; do
+  run=$(basename $(dirname $m)); e=$(basename $m .onnx); e=${e#sprint_}
+  sprint_screen $run $e placed 50
+  sprint_screen_rand $run $e
+done
+$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
     --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
     --exclude runs/sprint_type0_c6/sprint_5.0M.onnx --out docs/img/sprint_type0_gait_lineages.png > /dev/null
-$PY -m training.plots $C6R docs/img/sprint_type0_c6r_curve.png
 $PY -m training.plots $C6S docs/img/sprint_type0_c6s_curve.png
+$PY -m training.plots $C6F3 docs/img/sprint_type0_c6f3_curve.png
 echo done
