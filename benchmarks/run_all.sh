@@ -415,6 +415,16 @@ sprint_screen_rand() {  # sprint_screen_rand RUN EXPORT: sprint_screen RUN EXPOR
   $BIN/agent-eval sprint --model runs/$1/sprint_$2.onnx --episodes 50 --seed 0 --start placed $EV \
       --randomize "$RAND_ALL" --out benchmarks/eval_${1}_${2}_placed_50_rand_seed0.json > /dev/null
 }
+screen_exports() {  # screen_exports OUT.json MODEL...: gait limits of runs/RUN/sprint_E.onnx exports, then 50 + 50 placed, plain and randomised
+  local out=$1; shift
+  $PY benchmarks/gait_limits.py --models "$@" --out $out > /dev/null
+  local m run e
+  for m in "$@"; do
+    run=$(basename $(dirname $m)); e=$(basename $m .onnx); e=${e#sprint_}
+    sprint_screen $run $e placed 50
+    sprint_screen_rand $run $e
+  done
+}
 C6R=runs/sprint_type0_c6r
 $PY benchmarks/gait_limits.py --models $C6B/sprint_14.4M.onnx $C6X/sprint_{22.7M,28.0M,32.7M}.onnx $C6R/sprint_36.8M.onnx \
     --out benchmarks/gait_limits_type0_c6x.json > /dev/null
@@ -424,33 +434,18 @@ sprint_screen_rand sprint_type0_c6x 32.7M; sprint_screen_rand sprint_type0_c6r 3
 $PY -m training.plots $C6B docs/img/sprint_type0_c6b_curve.png
 $PY -m training.plots $C6X docs/img/sprint_type0_c6x_curve.png
 # session 32: runs/sprint_type0_c6r resumed 38.81M -> 61.26M (randomised); its exports, deterministic and randomised
-$PY benchmarks/gait_limits.py --models $C6R/sprint_{42.2M,47.5M,52.7M,57.2M,61.3M}.onnx \
-    --out benchmarks/gait_limits_type0_c6r.json > /dev/null
-for m in 42.2M 47.5M 52.7M 57.2M 61.3M; do
-  sprint_screen sprint_type0_c6r $m placed 50
-  sprint_screen_rand sprint_type0_c6r $m
-done
+screen_exports benchmarks/gait_limits_type0_c6r.json $C6R/sprint_{42.2M,47.5M,52.7M,57.2M,61.3M}.onnx
 $PY benchmarks/bench_randomization.py --model $C6R/sprint_61.3M.onnx --episodes 50 \
     --out benchmarks/randomization_type0_c6r_61.3M.json > /dev/null
 # session 33: c6r resumed 62.81M -> 72.53M, then forked with a second action-std reset (0.12) as runs/sprint_type0_c6s
 C6S=runs/sprint_type0_c6s
 S33="$C6R/sprint_67.2M.onnx $C6R/sprint_71.7M.onnx $C6S/sprint_77.5M.onnx $C6S/sprint_81.6M.onnx $C6S/sprint_86.0M.onnx $C6S/sprint_89.9M.onnx $C6S/sprint_93.4M.onnx $C6S/sprint_96.8M.onnx"
-$PY benchmarks/gait_limits.py --models $S33 --out benchmarks/gait_limits_type0_c6s.json > /dev/null
-for m in $S33; do
-  run=$(basename $(dirname $m)); e=$(basename $m .onnx); e=${e#sprint_}
-  sprint_screen $run $e placed 50
-  sprint_screen_rand $run $e
-done
+screen_exports benchmarks/gait_limits_type0_c6s.json $S33
 $PY -m training.plots $C6R docs/img/sprint_type0_c6r_curve.png
 # session 34: c6s resumed 96.78M -> 105.53M, then forked with a fall penalty of 3 as runs/sprint_type0_c6f3 (-> 119.66M)
 C6F3=runs/sprint_type0_c6f3
 S34="$C6S/sprint_100.1M.onnx $C6S/sprint_104.9M.onnx $C6F3/sprint_109.2M.onnx $C6F3/sprint_113.0M.onnx $C6F3/sprint_116.7M.onnx $C6F3/sprint_119.7M.onnx"
-$PY benchmarks/gait_limits.py --models $S34 --out benchmarks/gait_limits_type0_c6f3.json > /dev/null
-for m in $S34; do
-  run=$(basename $(dirname $m)); e=$(basename $m .onnx); e=${e#sprint_}
-  sprint_screen $run $e placed 50
-  sprint_screen_rand $run $e
-done
+screen_exports benchmarks/gait_limits_type0_c6f3.json $S34
 $PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
     --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
