@@ -360,7 +360,6 @@ for sd in 7 0; do stop_top $S177 $P177 100 $sd eval_stop_type0_for177_1.4M_vs_17
 stop_top $S177 $P177 500 1 eval_stop_type0_for177_1.4M_vs_177.5M_top500_seed1
 $PY benchmarks/check_pair.py --sprint-model $S177 --stop-model $P177 --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_std09_177.5M_for177_1.4M.json || true
-$PY -m training.plots runs/sprint_type0_std09 docs/img/sprint_type0_std09_curve.png
 # session 28: type 4's stop resumed 7.01M -> 10.14M at focus_prob 0.35 (not shipped: 3/100 with seed 7, 2 of them sprint falls)
 for m in 8.2M 9.2M 10.0M; do
   stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 100 7 eval_stop_type4_for26_${m}_vs_26.1M_top_seed7
@@ -446,10 +445,21 @@ $PY -m training.plots $C6R docs/img/sprint_type0_c6r_curve.png
 C6F3=runs/sprint_type0_c6f3
 S34="$C6S/sprint_100.1M.onnx $C6S/sprint_104.9M.onnx $C6F3/sprint_109.2M.onnx $C6F3/sprint_113.0M.onnx $C6F3/sprint_116.7M.onnx $C6F3/sprint_119.7M.onnx"
 screen_exports benchmarks/gait_limits_type0_c6f3.json $S34
-$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3}.json \
+$PY -m training.plots $C6S docs/img/sprint_type0_c6s_curve.png
+# session 35: c6f3's 123.1M export screened, then the shipped lineage resumed: runs/sprint_type0_std09 178.78M -> 195.68M
+STD09=runs/sprint_type0_std09
+$PY benchmarks/gait_limits.py --models $C6F3/sprint_123.1M.onnx $STD09/sprint_{182.2M,185.6M,189.4M,192.5M,195.5M}.onnx \
+    --out benchmarks/gait_limits_type0_session35.json > /dev/null
+sprint_screen sprint_type0_c6f3 123.1M placed 50; sprint_screen_rand sprint_type0_c6f3 123.1M
+for m in 182.2M 185.6M 189.4M 192.5M 195.5M; do sprint_screen sprint_type0_std09 $m placed 200; done
+for sd in 0 1; do  # the fastest export against the shipped 177.5M's 1,000 placed runs
+  $BIN/agent-eval sprint --model $STD09/sprint_192.5M.onnx --episodes 1000 --seed $sd --start placed $EV \
+      --out benchmarks/eval_sprint_type0_std09_192.5M_placed_1000_seed$sd.json > /dev/null
+done
+$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3,session35}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
     --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
     --exclude runs/sprint_type0_c6/sprint_5.0M.onnx --out docs/img/sprint_type0_gait_lineages.png > /dev/null
-$PY -m training.plots $C6S docs/img/sprint_type0_c6s_curve.png
 $PY -m training.plots $C6F3 docs/img/sprint_type0_c6f3_curve.png
+$PY -m training.plots $STD09 docs/img/sprint_type0_std09_curve.png
 echo done
