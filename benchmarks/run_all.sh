@@ -448,10 +448,10 @@ screen_exports benchmarks/gait_limits_type0_c6f3.json $S34
 $PY -m training.plots $C6S docs/img/sprint_type0_c6s_curve.png
 # session 35: c6f3's 123.1M export screened, then the shipped lineage resumed: runs/sprint_type0_std09 178.78M -> 195.68M
 STD09=runs/sprint_type0_std09
-$PY benchmarks/gait_limits.py --models $C6F3/sprint_123.1M.onnx $STD09/sprint_{182.2M,185.6M,189.4M,192.5M,195.5M}.onnx \
+$PY benchmarks/gait_limits.py --models $C6F3/sprint_123.1M.onnx $STD09/sprint_{182.2M,185.6M,189.4M,192.5M,195.5M,198.8M}.onnx \
     --out benchmarks/gait_limits_type0_session35.json > /dev/null
 sprint_screen sprint_type0_c6f3 123.1M placed 50; sprint_screen_rand sprint_type0_c6f3 123.1M
-for m in 182.2M 185.6M 189.4M 192.5M 195.5M; do sprint_screen sprint_type0_std09 $m placed 200; done
+for m in 182.2M 185.6M 189.4M 192.5M 195.5M 198.8M; do sprint_screen sprint_type0_std09 $m placed 200; done
 for sd in 0 1; do  # the fastest export against the shipped 177.5M's 1,000 placed runs
   $BIN/agent-eval sprint --model $STD09/sprint_192.5M.onnx --episodes 1000 --seed $sd --start placed $EV \
       --out benchmarks/eval_sprint_type0_std09_192.5M_placed_1000_seed$sd.json > /dev/null
