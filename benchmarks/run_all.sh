@@ -441,12 +441,12 @@ C6S=runs/sprint_type0_c6s
 S33="$C6R/sprint_67.2M.onnx $C6R/sprint_71.7M.onnx $C6S/sprint_77.5M.onnx $C6S/sprint_81.6M.onnx $C6S/sprint_86.0M.onnx $C6S/sprint_89.9M.onnx $C6S/sprint_93.4M.onnx $C6S/sprint_96.8M.onnx"
 screen_exports benchmarks/gait_limits_type0_c6s.json $S33
 $PY -m training.plots $C6R docs/img/sprint_type0_c6r_curve.png
-# session 34: c6s resumed 96.78M -> 105.53M, then forked with a fall penalty of 3 as runs/sprint_type0_c6f3 (-> 119.66M, then 123.09M)
+# session 34: c6s resumed 96.78M -> 105.53M, then forked with a fall penalty of 3 as runs/sprint_type0_c6f3 (-> 119.66M, then 123.09M and, in session 35, 123.41M)
 C6F3=runs/sprint_type0_c6f3
 S34="$C6S/sprint_100.1M.onnx $C6S/sprint_104.9M.onnx $C6F3/sprint_109.2M.onnx $C6F3/sprint_113.0M.onnx $C6F3/sprint_116.7M.onnx $C6F3/sprint_119.7M.onnx"
 screen_exports benchmarks/gait_limits_type0_c6f3.json $S34
 $PY -m training.plots $C6S docs/img/sprint_type0_c6s_curve.png
-# session 35: c6f3's 123.1M export screened, then the shipped lineage resumed: runs/sprint_type0_std09 178.78M -> 195.68M
+# session 35: c6f3's 123.1M export screened, then the shipped lineage resumed: runs/sprint_type0_std09 178.78M -> 195.68M, then 201.39M
 STD09=runs/sprint_type0_std09
 $PY benchmarks/gait_limits.py --models $C6F3/sprint_123.1M.onnx $STD09/sprint_{182.2M,185.6M,189.4M,192.5M,195.5M,198.8M}.onnx \
     --out benchmarks/gait_limits_type0_session35.json > /dev/null
