@@ -173,9 +173,10 @@ $PY benchmarks/stop_fall_states.py --sprint-model models/sprint_type0.onnx --sto
 # of types 1-4 below are byte-identical to their models/ files of sessions 15-22.
 T1S=runs/sprint_type1_from0/sprint_5.4M.onnx; T2S=runs/sprint_type2_from0_v2/sprint_3.4M.onnx
 T3S=runs/sprint_type3_from0/sprint_18.5M.onnx; T4S=runs/sprint_type4_from0_v2/sprint_8.4M.onnx
-sprint_screen() {  # sprint_screen RUN EXPORT START EPISODES: runs/RUN/sprint_EXPORT.onnx, seed 0
-  $BIN/agent-eval sprint --model runs/$1/sprint_$2.onnx --episodes $4 --seed 0 --start $3 $EV \
-      --out benchmarks/eval_${1}_${2}_${3}_${4}_seed0.json > /dev/null
+sprint_screen() {  # sprint_screen RUN EXPORT START EPISODES [SEED]: runs/RUN/sprint_EXPORT.onnx, seed SEED (default 0)
+  local sd=${5:-0}
+  $BIN/agent-eval sprint --model runs/$1/sprint_$2.onnx --episodes $4 --seed $sd --start $3 $EV \
+      --out benchmarks/eval_${1}_${2}_${3}_${4}_seed$sd.json > /dev/null
 }
 stop_top() {  # stop_top SPRINT_MODEL STOP_MODEL EPISODES SEED NAME [FLAGS...]: hand-overs at 4.0 s -> benchmarks/NAME.json
   $BIN/agent-eval stop --sprint-model $1 --stop-model $2 --extents 4.0 --episodes-per-extent $3 --seed $4 \
@@ -452,10 +453,7 @@ $PY benchmarks/gait_limits.py --models $C6F3/sprint_123.1M.onnx $STD09/sprint_{1
     --out benchmarks/gait_limits_type0_session35.json > /dev/null
 sprint_screen sprint_type0_c6f3 123.1M placed 50; sprint_screen_rand sprint_type0_c6f3 123.1M
 for m in 182.2M 185.6M 189.4M 192.5M 195.5M 198.8M; do sprint_screen sprint_type0_std09 $m placed 200; done
-for sd in 0 1; do  # the fastest export against the shipped 177.5M's 1,000 placed runs
-  $BIN/agent-eval sprint --model $STD09/sprint_192.5M.onnx --episodes 1000 --seed $sd --start placed $EV \
-      --out benchmarks/eval_sprint_type0_std09_192.5M_placed_1000_seed$sd.json > /dev/null
-done
+for sd in 0 1; do sprint_screen sprint_type0_std09 192.5M placed 1000 $sd; done  # the fastest, against the shipped 177.5M's 1,000
 $PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3,session35}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
     --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
