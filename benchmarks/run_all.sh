@@ -454,10 +454,18 @@ $PY benchmarks/gait_limits.py --models $C6F3/sprint_123.1M.onnx $STD09/sprint_{1
 sprint_screen sprint_type0_c6f3 123.1M placed 50; sprint_screen_rand sprint_type0_c6f3 123.1M
 for m in 182.2M 185.6M 189.4M 192.5M 195.5M 198.8M; do sprint_screen sprint_type0_std09 $m placed 200; done
 for sd in 0 1; do sprint_screen sprint_type0_std09 192.5M placed 1000 $sd; done  # the fastest, against the shipped 177.5M's 1,000
-$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3,session35}.json \
+$PY -m training.plots $C6F3 docs/img/sprint_type0_c6f3_curve.png
+$PY -m training.plots $STD09 docs/img/sprint_type0_std09_curve.png
+# session 36: std09 forked at 201.39M with 16,384-step rollouts (--n-steps 128) and 1,024-sample minibatches as runs/sprint_type0_b16k
+B16K=runs/sprint_type0_b16k
+S36="205.3M 208.8M 212.1M 216.1M 220.9M"
+$PY benchmarks/gait_limits.py --models $(for m in $S36; do echo $B16K/sprint_$m.onnx; done) \
+    --out benchmarks/gait_limits_type0_session36.json > /dev/null
+for m in $S36; do sprint_screen sprint_type0_b16k $m placed 200; done
+sprint_screen sprint_type0_b16k 216.1M placed 1000 0  # the fewest falls in 200 + 200 with magma above 1.94
+$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3,session35,session36}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
     --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
     --exclude runs/sprint_type0_c6/sprint_5.0M.onnx --out docs/img/sprint_type0_gait_lineages.png > /dev/null
-$PY -m training.plots $C6F3 docs/img/sprint_type0_c6f3_curve.png
-$PY -m training.plots $STD09 docs/img/sprint_type0_std09_curve.png
+$PY -m training.plots $B16K docs/img/sprint_type0_b16k_curve.png
 echo done
