@@ -456,9 +456,9 @@ for m in 182.2M 185.6M 189.4M 192.5M 195.5M 198.8M; do sprint_screen sprint_type
 for sd in 0 1; do sprint_screen sprint_type0_std09 192.5M placed 1000 $sd; done  # the fastest, against the shipped 177.5M's 1,000
 $PY -m training.plots $C6F3 docs/img/sprint_type0_c6f3_curve.png
 $PY -m training.plots $STD09 docs/img/sprint_type0_std09_curve.png
-# session 36: std09 forked at 201.39M with 16,384-step rollouts (--n-steps 128) and 1,024-sample minibatches as runs/sprint_type0_b16k
+# session 36: std09 forked at 201.39M with 16,384-step rollouts (--n-steps 128) and 1,024-sample minibatches as runs/sprint_type0_b16k (-> 220.87M, then 224.62M)
 B16K=runs/sprint_type0_b16k
-S36="205.3M 208.8M 212.1M 216.1M 220.9M"
+S36="205.3M 208.8M 212.1M 216.1M 220.9M 224.6M"
 $PY benchmarks/gait_limits.py --models $(for m in $S36; do echo $B16K/sprint_$m.onnx; done) \
     --out benchmarks/gait_limits_type0_session36.json > /dev/null
 for m in $S36; do sprint_screen sprint_type0_b16k $m placed 200; done
