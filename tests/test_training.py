@@ -347,11 +347,18 @@ def test_resume_keeps_normalisation_statistics_and_optimizer_state(trained_run: 
     # and on an older env version with no recorded history: the resumed run records the change
     old = {k: v for k, v in read_state(run).items() if k != "env_history"}
     state_file.write_text(json.dumps(dict(old, mujoco_version="0.0.0", env_version=0)))
+    # a run that died after its last checkpoint left a row past it: resuming drops it
+    csv_path = run / "progress.csv"
+    rows_before = csv_path.read_text().splitlines()
+    csv_path.write_text("\n".join(rows_before + [f"{steps0 + 999},1.0,3,0.0,1.0,1.0,0,0.0,0,0,1.0"]) + "\n")
     # continue training for one more rollout through the CLI
-    with caplog.at_level(logging.WARNING, logger="training.cli"):
+    with caplog.at_level(logging.WARNING):
         rc = main(["sprint", "--steps", str(steps0 + 4096), "--envs", "16", "--workers", "0", "--out", str(run), "--resume", str(run), "--no-progress"])
     assert rc == 0
     assert any("trained on MuJoCo 0.0.0" in r.getMessage() for r in caplog.records)
+    assert any("dropping 1 rows past the checkpoint" in r.getMessage() for r in caplog.records)
+    logged = [int(line.split(",")[0]) for line in csv_path.read_text().splitlines()[1:]]
+    assert logged == sorted(logged) and logged[-1] == steps0 + 4096 and len(logged) == len(rows_before)
     st = read_state(run)
     assert st["steps"] == steps0 + 4096 and len(st["commands"]) == 2
     from training.envs import ENV_VERSION

@@ -59,14 +59,28 @@ class TrainingCallback(BaseCallback):
     def wall_time_s(self) -> float:
         return self.wall_time_offset_s + (time.time() - self._t0)
 
+    def _drop_rows_after(self, steps: int) -> list[str]:
+        """Drop CSV rows past ``steps`` (logged after the last checkpoint by a run that died); return the header."""
+        with self.csv_path.open(newline="") as f:
+            rows = list(csv.reader(f))
+        if not rows:
+            return []
+        header, body = rows[0], rows[1:]
+        col = header.index("steps") if "steps" in header else 0
+        kept = [r for r in body if not r or not r[col].isdigit() or int(r[col]) <= steps]
+        if len(kept) < len(body):
+            log.warning("%s: dropping %d rows past the checkpoint at %d steps", self.csv_path, len(body) - len(kept), steps)
+            with self.csv_path.open("w", newline="") as f:
+                csv.writer(f).writerows([header, *kept])
+        return header
+
     def _on_training_start(self) -> None:
         self._t0 = self._last_ckpt = self._rollout_t0 = time.time()
         self._rollout_steps0 = self.num_timesteps
         new_file = not self.csv_path.exists()
         fields = list(CSV_FIELDS)
         if not new_file:  # a resumed run keeps the columns its file started with
-            with self.csv_path.open() as f:
-                fields = next(csv.reader(f), fields) or fields
+            fields = self._drop_rows_after(self.num_timesteps) or fields
         self.csv_path.parent.mkdir(parents=True, exist_ok=True)
         self._csv_file = self.csv_path.open("a", newline="")
         self._csv = csv.DictWriter(self._csv_file, fieldnames=fields, extrasaction="ignore")
