@@ -463,9 +463,17 @@ $PY benchmarks/gait_limits.py --models $(for m in $S36; do echo $B16K/sprint_$m.
     --out benchmarks/gait_limits_type0_session36.json > /dev/null
 for m in $S36; do sprint_screen sprint_type0_b16k $m placed 200; done
 sprint_screen sprint_type0_b16k 216.1M placed 1000 0  # the fewest falls in 200 + 200 with magma above 1.94
-$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3,session35,session36}.json \
+$PY -m training.plots $B16K docs/img/sprint_type0_b16k_curve.png
+# sessions 37-38: b16k forked at 224.62M with a fall penalty of 15 as runs/sprint_type0_fp15 (-> 228.96M, then 249.91M)
+FP15=runs/sprint_type0_fp15
+S37="228.4M 234.2M 239.5M 243.8M 248.5M 249.9M"
+$PY benchmarks/gait_limits.py --models $(for m in $S37; do echo $FP15/sprint_$m.onnx; done) \
+    --out benchmarks/gait_limits_type0_session37.json > /dev/null
+for m in $S37; do sprint_screen sprint_type0_fp15 $m placed 200; done
+for sd in 0 1; do sprint_screen sprint_type0_fp15 234.2M placed 1000 $sd; done  # 0 + 0 in 200 + 200, magma above 1.94
+$PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3,session35,session36,session37}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
     --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
     --exclude runs/sprint_type0_c6/sprint_5.0M.onnx --out docs/img/sprint_type0_gait_lineages.png > /dev/null
-$PY -m training.plots $B16K docs/img/sprint_type0_b16k_curve.png
+$PY -m training.plots $FP15 docs/img/sprint_type0_fp15_curve.png
 echo done
