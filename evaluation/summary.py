@@ -54,8 +54,13 @@ def magma_episode_metrics(ep: Any) -> dict[str, Any]:
     """Sprint from (-13.5, 0), scored like the magmaChallenge run benchmark."""
     fallen = M.is_fallen(ep.xyz_m[:, 2], ep.up_z)
     r = M.magma_speed(ep.t_s, ep.xyz_m[:, 0], fallen)
-    return {"fell": r.fell, "magma_speed_mps": r.speed_mps, "start_time_s": r.start_time_s,
-            "run_time_s": r.run_time_s, "complete": r.complete}
+    out = {"fell": r.fell, "magma_speed_mps": r.speed_mps, "start_time_s": r.start_time_s,
+           "run_time_s": r.run_time_s, "complete": r.complete}
+    if r.fell:  # the benchmark ends at the first fallen sample: where (m from the start) and when (s)
+        k = int(np.argmax(fallen))
+        out["fall_distance_x_m"] = float(ep.xyz_m[k, 0] - ep.xyz_m[0, 0])
+        out["fall_time_s"] = float(ep.t_s[k] - ep.t_s[0])
+    return out
 
 
 def stop_episode_metrics(ep: Any) -> dict[str, Any]:
@@ -105,6 +110,7 @@ def sprint_summary(paper: list[dict[str, Any]], magma: list[dict[str, Any]], lin
     """The sprint result. Fig. 3, 28 m speed and heading use the episodes that reached the finish."""
     ok = [e for e in paper if e["finished"]]
     fell = sorted((e for e in paper if e["fell"]), key=lambda e: e["distance_x_m"])
+    magma_fell = sorted((e for e in magma if "fall_time_s" in e), key=lambda e: e["fall_distance_x_m"])
     lines = np.array([e["line_speeds_mps"] for e in ok]) if ok else np.full((0, lines_m.size), np.nan)
     with np.errstate(all="ignore"):
         fig3 = {
@@ -143,6 +149,9 @@ def sprint_summary(paper: list[dict[str, Any]], magma: list[dict[str, Any]], lin
         # where the 28 m runs fell: distance from the start (m) and time (s), sorted by distance
         "fall_distance_x_m": [round(e["distance_x_m"], 2) for e in fell],
         "fall_time_s": [round(e["duration_s"], 2) for e in fell],
+        # where the magma runs fell by its rule (torso below 0.25 m or tilted ~53 deg), sorted by distance
+        "magma_fall_distance_x_m": [round(e["fall_distance_x_m"], 2) for e in magma_fell],
+        "magma_fall_time_s": [round(e["fall_time_s"], 2) for e in magma_fell],
         "fig3": fig3,
     }
 

@@ -207,3 +207,9 @@ def test_sprint_summary_lists_where_the_runs_fell():
     assert res["falls"] == 2 and res["finished"] == 1
     # sorted by distance: the 2 m fall (after 2 s) before the 10 m one (after 5 s)
     assert res["fall_distance_x_m"] == [2.0, 10.0] and res["fall_time_s"] == [2.0, 5.0]
+    # magma runs: one tilts past the magmaChallenge's ~53 deg after 3 s (6 m), one torso drops below 0.25 m after 1.5 s
+    tilted, dropped, upright = episode(2.0, 10.0, False), episode(2.0, 10.0, False), episode(2.0, 10.0, False)
+    tilted.up_z[tilted.t_s >= 3.0] = 0.5
+    dropped.xyz_m[dropped.t_s >= 1.5, 2] = 0.2
+    res = s.sprint_summary([], [s.magma_episode_metrics(e) for e in (tilted, dropped, upright)], lines)
+    assert res["magma_falls"] == 2 and res["magma_fall_distance_x_m"] == [3.0, 6.0] and res["magma_fall_time_s"] == [1.5, 3.0]
