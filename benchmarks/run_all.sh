@@ -476,4 +476,7 @@ $PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{line
     --lineage "3.33 Hz lineage (5 steps), shipped:runs/sprint_type0_" \
     --exclude runs/sprint_type0_c6/sprint_5.0M.onnx --out docs/img/sprint_type0_gait_lineages.png > /dev/null
 $PY -m training.plots $FP15 docs/img/sprint_type0_fp15_curve.png
+# session 38: fp15 forked at 249.91M with the learning rate halved (1.5e-5) as runs/sprint_type0_lr15 (-> 253.88M)
+$PY benchmarks/gait_limits.py --models runs/sprint_type0_lr15/sprint_253.9M.onnx --out /tmp/gait_limits_type0_lr15.json > /dev/null
+sprint_screen sprint_type0_lr15 253.9M placed 200
 echo done
