@@ -415,15 +415,16 @@ sprint_screen_rand() {  # sprint_screen_rand RUN EXPORT: sprint_screen RUN EXPOR
   $BIN/agent-eval sprint --model runs/$1/sprint_$2.onnx --episodes 50 --seed 0 --start placed $EV \
       --randomize "$RAND_ALL" --out benchmarks/eval_${1}_${2}_placed_50_rand_seed0.json > /dev/null
 }
-screen_exports() {  # screen_exports OUT.json MODEL...: gait limits of runs/RUN/sprint_E.onnx exports, then 50 + 50 placed, plain and randomised
-  local out=$1; shift
+screen_placed() {  # screen_placed OUT.json EPISODES MODEL...: gait limits of runs/RUN/sprint_E.onnx exports, then EPISODES + EPISODES placed
+  local out=$1 n=$2; shift 2
   $PY benchmarks/gait_limits.py --models "$@" --out $out > /dev/null
-  local m run e
-  for m in "$@"; do
-    run=$(basename $(dirname $m)); e=$(basename $m .onnx); e=${e#sprint_}
-    sprint_screen $run $e placed 50
-    sprint_screen_rand $run $e
-  done
+  local m
+  for m in "$@"; do sprint_screen $(basename $(dirname $m)) $(basename $m .onnx | sed 's/^sprint_//') placed $n; done
+}
+screen_exports() {  # screen_exports OUT.json MODEL...: screen_placed with 50 runs, then 50 + 50 randomised
+  screen_placed $1 50 "${@:2}"
+  local m
+  for m in "${@:2}"; do sprint_screen_rand $(basename $(dirname $m)) $(basename $m .onnx | sed 's/^sprint_//'); done
 }
 C6R=runs/sprint_type0_c6r
 $PY benchmarks/gait_limits.py --models $C6B/sprint_14.4M.onnx $C6X/sprint_{22.7M,28.0M,32.7M}.onnx $C6R/sprint_36.8M.onnx \
@@ -459,17 +460,13 @@ $PY -m training.plots $STD09 docs/img/sprint_type0_std09_curve.png
 # session 36: std09 forked at 201.39M with 16,384-step rollouts (--n-steps 128) and 1,024-sample minibatches as runs/sprint_type0_b16k (-> 220.87M, then 224.62M)
 B16K=runs/sprint_type0_b16k
 S36="205.3M 208.8M 212.1M 216.1M 220.9M 224.6M"
-$PY benchmarks/gait_limits.py --models $(for m in $S36; do echo $B16K/sprint_$m.onnx; done) \
-    --out benchmarks/gait_limits_type0_session36.json > /dev/null
-for m in $S36; do sprint_screen sprint_type0_b16k $m placed 200; done
+screen_placed benchmarks/gait_limits_type0_session36.json 200 $(for m in $S36; do echo $B16K/sprint_$m.onnx; done)
 sprint_screen sprint_type0_b16k 216.1M placed 1000 0  # the fewest falls in 200 + 200 with magma above 1.94
 $PY -m training.plots $B16K docs/img/sprint_type0_b16k_curve.png
 # sessions 37-38: b16k forked at 224.62M with a fall penalty of 15 as runs/sprint_type0_fp15 (-> 228.96M, then 249.91M)
 FP15=runs/sprint_type0_fp15
 S37="228.4M 234.2M 239.5M 243.8M 248.5M 249.9M"
-$PY benchmarks/gait_limits.py --models $(for m in $S37; do echo $FP15/sprint_$m.onnx; done) \
-    --out benchmarks/gait_limits_type0_session37.json > /dev/null
-for m in $S37; do sprint_screen sprint_type0_fp15 $m placed 200; done
+screen_placed benchmarks/gait_limits_type0_session37.json 200 $(for m in $S37; do echo $FP15/sprint_$m.onnx; done)
 for sd in 0 1; do sprint_screen sprint_type0_fp15 234.2M placed 1000 $sd; done  # 0 + 0 in 200 + 200, magma above 1.94
 $PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{lineage,c6_early,c6x,c6r,c6s,c6f3,session35,session36,session37}.json \
     --lineage "2.78 Hz lineage (6 policy steps per gait cycle):runs/sprint_type0_c6" \
@@ -477,6 +474,5 @@ $PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{line
     --exclude runs/sprint_type0_c6/sprint_5.0M.onnx --out docs/img/sprint_type0_gait_lineages.png > /dev/null
 $PY -m training.plots $FP15 docs/img/sprint_type0_fp15_curve.png
 # session 38: fp15 forked at 249.91M with the learning rate halved (1.5e-5) as runs/sprint_type0_lr15 (-> 253.88M)
-$PY benchmarks/gait_limits.py --models runs/sprint_type0_lr15/sprint_253.9M.onnx --out /tmp/gait_limits_type0_lr15.json > /dev/null
-sprint_screen sprint_type0_lr15 253.9M placed 200
+screen_placed benchmarks/gait_limits_type0_lr15.json 200 runs/sprint_type0_lr15/sprint_253.9M.onnx
 echo done
