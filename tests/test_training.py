@@ -98,6 +98,26 @@ def test_sprint_reward_shaping_and_up_vector_fall():
     assert all(i["terminal_observation"] is not None for i in infos) and min(i["distance_m"] for i in infos) > -0.01
     assert (rew < -0.4).all() and (rew > -0.6).all()  # -0.5 + a sub-cm x change
     assert SprintConfig().alive_bonus == 0.0 and SprintConfig().fall_penalty == 0.0 and SprintConfig().fall_up_z == 0.0
+    assert SprintConfig().tilt_rate_penalty == 0.0
+
+
+def test_sprint_tilt_rate_penalty_charges_pitch_and_roll_rate_only():
+    env = SprintEnv(0, 2, seed=3, cfg=SprintConfig(tilt_rate_penalty=2.0))
+    env.reset()
+    w = env.sim.world
+    # a push of the start pose's arms and legs so that the torso rocks
+    act = np.tile(_action_for_pose(env.start_pose_deg), (2, 1))
+    act[:, ::2] = np.clip(act[:, ::2] + 0.6, -1, 1)
+    charged = []
+    for _ in range(6):
+        x0 = w.torso_pos_m()[:, 0].copy()
+        _, rew, term, _, _ = env.step(act)
+        assert not term.any()
+        wr = w.torso_angvel_rad_s()
+        pitch_roll_sq = wr[:, 0] ** 2 + wr[:, 1] ** 2
+        np.testing.assert_allclose(rew, w.torso_pos_m()[:, 0] - x0 - 2.0 * pitch_roll_sq, atol=1e-6)
+        charged.append(pitch_roll_sq)
+    assert np.max(charged) > 1e-3  # the penalty was exercised, not just zero
 
 
 def test_config_values_are_checked():

@@ -99,6 +99,10 @@ class SprintConfig:
     # Also end the episode as a fall when the torso's up-vector z drops below this (0 = off;
     # 0.6 = the evaluation's fall rule, so training stops rewarding a run that eval calls a fall).
     fall_up_z: float = 0.0
+    # Torso steadiness shaping (0 = off): ``tilt_rate_penalty * (w_pitch^2 + w_roll^2)`` is
+    # subtracted on every step, with w the torso's pitch and roll rates (rad/s, torso frame,
+    # ground truth at the end of the step); the yaw rate is free.
+    tilt_rate_penalty: float = 0.0
 
 
 @dataclass(frozen=True)

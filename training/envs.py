@@ -40,7 +40,9 @@ Start
 Reward
     ``r_t = x_t - x_{t-1}``: progress of the ground-truth torso x (m) over the env step
     (the paper's). Optional shaping (``SprintConfig``, all 0 by default):
-    ``+ alive_bonus`` on every step that is not a fall, ``- fall_penalty`` on the fall.
+    ``+ alive_bonus`` on every step that is not a fall, ``- fall_penalty`` on the fall,
+    ``- tilt_rate_penalty * (w_x^2 + w_y^2)`` on every step, w the torso's pitch and roll
+    rates (rad/s, torso frame x right / y forward, ground truth at the end of the step).
 Termination
     fall: torso z < 0.27 m (and, if ``fall_up_z`` > 0, torso up-vector z < ``fall_up_z``);
     finish: torso x > 14 m. Truncation: ``time_limit_s``.
@@ -422,6 +424,11 @@ class SprintEnv(_BatchedTaskEnv):
         """(num_envs,) world z of each env robot's torso up-vector."""
         return self._per_env(self.sim.world.torso_rotation()[:, 2, 2])
 
+    def _env_tilt_rate_sq(self) -> np.ndarray:
+        """(num_envs,) squared pitch + roll rate of each env robot's torso, (rad/s)^2."""
+        w = self._per_env(self.sim.world.torso_angvel_rad_s())
+        return w[:, 0] ** 2 + w[:, 1] ** 2
+
     def _obs(self) -> np.ndarray:
         if not self.keyframe_start:
             return self.sim.observation(self.steps)
@@ -451,6 +458,8 @@ class SprintEnv(_BatchedTaskEnv):
         if c.fall_up_z > 0:
             fell |= self._env_up_z() < c.fall_up_z
         rew = pos[:, 0] - pos0[:, 0] + np.where(fell, -c.fall_penalty, c.alive_bonus)
+        if c.tilt_rate_penalty > 0:
+            rew = rew - c.tilt_rate_penalty * self._env_tilt_rate_sq()
         finished = pos[:, 0] > c.finish_x_m
         term = fell | finished
         trunc = (self.steps >= self.max_steps) & ~term
