@@ -98,7 +98,28 @@ def test_sprint_reward_shaping_and_up_vector_fall():
     assert all(i["terminal_observation"] is not None for i in infos) and min(i["distance_m"] for i in infos) > -0.01
     assert (rew < -0.4).all() and (rew > -0.6).all()  # -0.5 + a sub-cm x change
     assert SprintConfig().alive_bonus == 0.0 and SprintConfig().fall_penalty == 0.0 and SprintConfig().fall_up_z == 0.0
-    assert SprintConfig().tilt_rate_penalty == 0.0
+    assert SprintConfig().tilt_rate_penalty == 0.0 and SprintConfig().heading_penalty == 0.0
+
+
+def test_sprint_heading_penalty_charges_the_wrapped_facing_error():
+    env = SprintEnv(0, 2, seed=3, cfg=SprintConfig(heading_penalty=3.0, start_heading_deg=170.0))
+    env.reset()
+    w = env.sim.world
+    hold = np.tile(_action_for_pose(env.start_pose_deg), (2, 1))
+    for _ in range(3):
+        x0 = w.torso_pos_m()[:, 0].copy()
+        _, rew, term, _, _ = env.step(hold)
+        assert not term.any()
+        facing = w.facing_deg()
+        err_deg = (facing - 170.0 + 180.0) % 360.0 - 180.0
+        assert np.all(np.abs(err_deg) < 20.0)  # placed facing ~170 deg: a small error, not ~340 deg
+        np.testing.assert_allclose(rew, w.torso_pos_m()[:, 0] - x0 - 3.0 * np.radians(err_deg) ** 2, atol=1e-6)
+    # the same robots charged against a heading 90 deg off pay ~3 * (pi/2)^2 a step
+    env = SprintEnv(0, 2, seed=3, cfg=SprintConfig(heading_penalty=3.0, start_heading_deg=170.0))
+    env.reset()
+    env.cfg = SprintConfig(heading_penalty=3.0, start_heading_deg=80.0)
+    _, rew, _, _, _ = env.step(hold)
+    assert np.all(np.abs(rew + 3.0 * (np.pi / 2) ** 2) < 0.3)
 
 
 def test_sprint_tilt_rate_penalty_charges_pitch_and_roll_rate_only():

@@ -103,6 +103,10 @@ class SprintConfig:
     # subtracted on every step, with w the torso's pitch and roll rates (rad/s, torso frame,
     # ground truth at the end of the step); the yaw rate is free.
     tilt_rate_penalty: float = 0.0
+    # Heading shaping (0 = off): ``heading_penalty * yaw_err^2`` is subtracted on every step,
+    # yaw_err the torso's facing minus ``start_heading_deg`` (rad, wrapped to +-pi, ground
+    # truth), so a policy that crabs (torso turned off the run) pays for it.
+    heading_penalty: float = 0.0
 
 
 @dataclass(frozen=True)

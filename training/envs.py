@@ -42,7 +42,9 @@ Reward
     (the paper's). Optional shaping (``SprintConfig``, all 0 by default):
     ``+ alive_bonus`` on every step that is not a fall, ``- fall_penalty`` on the fall,
     ``- tilt_rate_penalty * (w_x^2 + w_y^2)`` on every step, w the torso's pitch and roll
-    rates (rad/s, torso frame x right / y forward, ground truth at the end of the step).
+    rates (rad/s, torso frame x right / y forward, ground truth at the end of the step),
+    ``- heading_penalty * e^2`` on every step, e the torso's facing minus
+    ``start_heading_deg`` (rad, wrapped to +-pi).
 Termination
     fall: torso z < 0.27 m (and, if ``fall_up_z`` > 0, torso up-vector z < ``fall_up_z``);
     finish: torso x > 14 m. Truncation: ``time_limit_s``.
@@ -429,6 +431,11 @@ class SprintEnv(_BatchedTaskEnv):
         w = self._per_env(self.sim.world.torso_angvel_rad_s())
         return w[:, 0] ** 2 + w[:, 1] ** 2
 
+    def _env_heading_err_rad(self) -> np.ndarray:
+        """(num_envs,) each env robot's torso facing minus the start heading, rad in [-pi, pi)."""
+        err_deg = self._per_env(self.sim.world.facing_deg()) - self.cfg.start_heading_deg
+        return np.radians((err_deg + 180.0) % 360.0 - 180.0)
+
     def _obs(self) -> np.ndarray:
         if not self.keyframe_start:
             return self.sim.observation(self.steps)
@@ -460,6 +467,8 @@ class SprintEnv(_BatchedTaskEnv):
         rew = pos[:, 0] - pos0[:, 0] + np.where(fell, -c.fall_penalty, c.alive_bonus)
         if c.tilt_rate_penalty > 0:
             rew = rew - c.tilt_rate_penalty * self._env_tilt_rate_sq()
+        if c.heading_penalty > 0:
+            rew = rew - c.heading_penalty * self._env_heading_err_rad() ** 2
         finished = pos[:, 0] > c.finish_x_m
         term = fell | finished
         trunc = (self.steps >= self.max_steps) & ~term
