@@ -475,4 +475,16 @@ $PY benchmarks/plot_gait_lineages.py --inputs benchmarks/gait_limits_type0_{line
 $PY -m training.plots $FP15 docs/img/sprint_type0_fp15_curve.png
 # session 38: fp15 forked at 249.91M with the learning rate halved (1.5e-5) as runs/sprint_type0_lr15 (-> 253.88M)
 screen_placed benchmarks/gait_limits_type0_lr15.json 200 runs/sprint_type0_lr15/sprint_253.9M.onnx
+# session 39: lr15 resumed to 257.89M, forked with tilt_rate_penalty 0.002 as runs/sprint_type0_tilt (-> 268.43M), then
+# with heading_penalty 0.5 as runs/sprint_type0_head (-> 275.38M); candidates on 1,000 + 1,000 placed
+LR15=runs/sprint_type0_lr15; TILT=runs/sprint_type0_tilt; HEAD=runs/sprint_type0_head
+S39="$LR15/sprint_257.4M.onnx $TILT/sprint_261.6M.onnx $TILT/sprint_267.9M.onnx $HEAD/sprint_271.2M.onnx $HEAD/sprint_275.4M.onnx"
+$PY benchmarks/gait_limits.py --models $S39 --out benchmarks/gait_limits_type0_session39.json > /dev/null
+for m in "sprint_type0_lr15 257.4M" "sprint_type0_tilt 261.6M" "sprint_type0_head 271.2M"; do sprint_screen $m placed 200; done
+for sd in 0 1; do sprint_screen sprint_type0_tilt 261.6M placed 1000 $sd; done
+for m in "sprint_type0_tilt 267.9M" "sprint_type0_head 271.2M" "sprint_type0_head 275.4M"; do sprint_screen $m placed 1000 0; done
+$PY benchmarks/tilt_rate.py $STD09/sprint_177.5M.onnx $LR15/sprint_253.9M.onnx $S39
+$PY benchmarks/crab_vs_falls.py benchmarks/eval_sprint_type0_*_1000_seed*.json
+$PY -m training.plots $TILT docs/img/sprint_type0_tilt_curve.png
+$PY -m training.plots $HEAD docs/img/sprint_type0_head_curve.png
 echo done
