@@ -77,17 +77,22 @@ def test_sprint_terminates_on_fall_and_on_finish_line():
     assert SprintConfig().fall_z_m == 0.27 and SprintConfig().finish_x_m == 14.0
 
 
+def _assert_progress_reward(env: SprintEnv, action: np.ndarray, steps: int, shaping) -> None:
+    """Step ``env`` and check each step's reward = torso x progress (m) + ``shaping(world)``."""
+    w = env.sim.world
+    for _ in range(steps):
+        x0 = w.torso_pos_m()[:, 0].copy()
+        _, rew, term, _, _ = env.step(action)
+        assert not term.any()
+        np.testing.assert_allclose(rew, w.torso_pos_m()[:, 0] - x0 + shaping(w), atol=1e-6)
+
+
 def test_sprint_reward_shaping_and_up_vector_fall():
     cfg = SprintConfig(alive_bonus=0.15, fall_penalty=0.5)
     env = SprintEnv(0, 2, seed=3, cfg=cfg)
     env.reset()
-    w = env.sim.world
     hold = np.tile(_action_for_pose(env.start_pose_deg), (2, 1))
-    for _ in range(5):
-        x0 = w.torso_pos_m()[:, 0].copy()
-        _, rew, term, _, _ = env.step(hold)
-        assert not term.any()
-        np.testing.assert_allclose(rew, w.torso_pos_m()[:, 0] - x0 + 0.15, atol=1e-6)
+    _assert_progress_reward(env, hold, 5, lambda w: 0.15)
     # an up-vector threshold no torso reaches (up z <= 1): the first step is a fall by that rule
     # alone (the torso stays high), and penalised
     env = SprintEnv(0, 2, seed=3, cfg=SprintConfig(alive_bonus=0.15, fall_penalty=0.5, fall_up_z=1.01))
@@ -104,16 +109,14 @@ def test_sprint_reward_shaping_and_up_vector_fall():
 def test_sprint_heading_penalty_charges_the_wrapped_facing_error():
     env = SprintEnv(0, 2, seed=3, cfg=SprintConfig(heading_penalty=3.0, start_heading_deg=170.0))
     env.reset()
-    w = env.sim.world
     hold = np.tile(_action_for_pose(env.start_pose_deg), (2, 1))
-    for _ in range(3):
-        x0 = w.torso_pos_m()[:, 0].copy()
-        _, rew, term, _, _ = env.step(hold)
-        assert not term.any()
-        facing = w.facing_deg()
-        err_deg = (facing - 170.0 + 180.0) % 360.0 - 180.0
+
+    def charge(w) -> np.ndarray:
+        err_deg = (w.facing_deg() - 170.0 + 180.0) % 360.0 - 180.0
         assert np.all(np.abs(err_deg) < 20.0)  # placed facing ~170 deg: a small error, not ~340 deg
-        np.testing.assert_allclose(rew, w.torso_pos_m()[:, 0] - x0 - 3.0 * np.radians(err_deg) ** 2, atol=1e-6)
+        return -3.0 * np.radians(err_deg) ** 2
+
+    _assert_progress_reward(env, hold, 3, charge)
     # the same robots charged against a heading 90 deg off pay ~3 * (pi/2)^2 a step
     env = SprintEnv(0, 2, seed=3, cfg=SprintConfig(heading_penalty=3.0, start_heading_deg=170.0))
     env.reset()
@@ -125,19 +128,17 @@ def test_sprint_heading_penalty_charges_the_wrapped_facing_error():
 def test_sprint_tilt_rate_penalty_charges_pitch_and_roll_rate_only():
     env = SprintEnv(0, 2, seed=3, cfg=SprintConfig(tilt_rate_penalty=2.0))
     env.reset()
-    w = env.sim.world
     # a push of the start pose's arms and legs so that the torso rocks
     act = np.tile(_action_for_pose(env.start_pose_deg), (2, 1))
     act[:, ::2] = np.clip(act[:, ::2] + 0.6, -1, 1)
     charged = []
-    for _ in range(6):
-        x0 = w.torso_pos_m()[:, 0].copy()
-        _, rew, term, _, _ = env.step(act)
-        assert not term.any()
+
+    def charge(w) -> np.ndarray:
         wr = w.torso_angvel_rad_s()
-        pitch_roll_sq = wr[:, 0] ** 2 + wr[:, 1] ** 2
-        np.testing.assert_allclose(rew, w.torso_pos_m()[:, 0] - x0 - 2.0 * pitch_roll_sq, atol=1e-6)
-        charged.append(pitch_roll_sq)
+        charged.append(wr[:, 0] ** 2 + wr[:, 1] ** 2)
+        return -2.0 * charged[-1]
+
+    _assert_progress_reward(env, act, 6, charge)
     assert np.max(charged) > 1e-3  # the penalty was exercised, not just zero
 
 
