@@ -21,7 +21,7 @@ def crab_row(path: Path) -> dict[str, Any]:
     """The heading, travel direction, falls and magma speed of one eval JSON."""
     d = json.loads(path.read_text())
     d = d.get("summary", d)
-    return {"file": path.name, "model": d.get("model", "?"), "episodes": d["episodes"],
+    return {"model": d.get("model", "?"), "episodes": d["episodes"],
             "start": d.get("start_mode", "?"), "seed": d.get("seed", "?"),
             "heading_dev_deg": d["heading_dev_mean_deg"], "travel_dir_deg": d.get("travel_dir_mean_deg", float("nan")),
             "bias_deg": d["orientation_bias_deg"], "falls": d["falls"], "magma_falls": d["magma_falls"],

@@ -115,7 +115,7 @@ import gymnasium as gym
 import numpy as np
 
 from agent.robot import nao
-from agent.worldmodel.rotation import forward_lean_deg
+from agent.worldmodel.rotation import forward_lean_deg, wrap_deg
 from agent.worldmodel.zpredictor import LinearZPredictor
 from behaviors.keyframe import SPRINT_START_POSE, pose_vector
 from simulator.physics_config import CYCLE_S, DEFAULT_PHYSICS, config_hash, engine_version
@@ -433,8 +433,7 @@ class SprintEnv(_BatchedTaskEnv):
 
     def _env_heading_err_rad(self) -> np.ndarray:
         """(num_envs,) each env robot's torso facing minus the start heading, rad in [-pi, pi)."""
-        err_deg = self._per_env(self.sim.world.facing_deg()) - self.cfg.start_heading_deg
-        return np.radians((err_deg + 180.0) % 360.0 - 180.0)
+        return np.radians(wrap_deg(self._per_env(self.sim.world.facing_deg()) - self.cfg.start_heading_deg))
 
     def _obs(self) -> np.ndarray:
         if not self.keyframe_start:
