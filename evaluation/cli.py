@@ -55,6 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--start", choices=SPRINT_START_MODES, default="placed",
                    help="embedded simulator: placed at rest in the start pose (the paper's), or keyframe = standing, then "
                         "the runtime's sprint_pose crouch, as the agent starts in a match; episodes begin at the hand-over")
+    s.add_argument("--fall-traces", action="store_true",
+                   help="embedded simulator: keep the last 2.5 s of every fall (observations, actions, world-model errors) "
+                        "and the survivors' signal envelope under \"fall_traces\" (read them with benchmarks/fall_anatomy.py)")
     common(s)
     t = sub.add_parser("stop", help="Fig. 5 sweep over running extents")
     t.add_argument("--sprint-model", type=Path, required=True)
@@ -85,6 +88,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
             raise ValueError("--randomize applies to the embedded simulator only")
         if args.cmd == "sprint" and args.start != "placed":
             raise ValueError("--start applies to the embedded simulator only")
+        if args.cmd == "sprint" and args.fall_traces:
+            raise ValueError("--fall-traces applies to the embedded simulator only")
         from evaluation import external as X
 
         if args.cmd == "sprint":
@@ -98,7 +103,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                                         gate_acc_y_mps2=args.gate_acc_y, model_gate=not args.no_gate)
     if args.cmd == "sprint":
         return E.evaluate_sprint(str(args.model), args.episodes, args.workers, args.batch, args.seed, args.max_time_s,
-                                 args.magma_episodes, progress, args.nice, randomize, args.start)
+                                 args.magma_episodes, progress, args.nice, randomize, args.start, args.fall_traces)
     return E.evaluate_stop(str(args.sprint_model), str(args.stop_model), E.parse_extents(args.extents),
                            args.episodes_per_extent, args.workers, args.batch, args.seed, progress, args.nice, randomize,
                            args.gate_lean_deg, args.gate_max_steps, args.gate_acc_y, not args.no_gate)

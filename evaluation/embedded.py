@@ -84,6 +84,28 @@ class Episode:
     handover_obs: np.ndarray | None = None
     handover_lean_deg: float = float("nan")
     handover_acc_y_mps2: float = float("nan")  # the accelerometer's forward (torso y) specific force then (m/s^2)
+    steps: "StepLog | None" = None
+
+
+@dataclass
+class StepLog:
+    """What one robot's policy saw and did, every policy step, with the ground truth beside it.
+
+    ``sample`` (S,) index into the episode's samples at which observation ``obs`` (S, D)
+    was read and ``action`` (S, A) chosen; ``est_heading_deg`` (S,), ``est_xy_m`` (S, 2) and
+    ``est_rot`` (S, 3, 3) the world model's heading, position and torso rotation then;
+    ``torso_rot`` (T, 3, 3) the true torso -> world rotation of every sample;
+    ``cal_offset_m`` (3,) the robot's fixed vision calibration error.
+    """
+
+    sample: np.ndarray
+    obs: np.ndarray
+    action: np.ndarray
+    est_heading_deg: np.ndarray
+    est_xy_m: np.ndarray
+    est_rot: np.ndarray
+    torso_rot: np.ndarray
+    cal_offset_m: np.ndarray
 
 
 def _sprint_end_index(t: np.ndarray, xyz: np.ndarray, up: np.ndarray, proto: SprintProtocol) -> tuple[int, str]:
@@ -116,7 +138,7 @@ def _batch_done(xyz: np.ndarray, up: np.ndarray, t_s: float, proto: SprintProtoc
 
 
 def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtocol, rand: "RandomizationConfig | None" = None,
-                     start_mode: str = "placed") -> list[Episode]:
+                     start_mode: str = "placed", keep_steps: bool = False) -> list[Episode]:
     """``n`` sprint episodes of ``proto`` in one batched env, all started together
     (``rand``: domain randomisation of the robots, default none = the official setup).
 
@@ -125,6 +147,7 @@ def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtoc
     the zero pose, crouched into the start pose by the runtime's own ``sprint_pose``
     behaviour (``SprintConfig.start_mode``); the episode (its samples, clock and start
     position) begins at the hand-over to the policy, so both modes score alike.
+    ``keep_steps``: every episode also keeps its ``StepLog`` (``Episode.steps``).
     """
     from training.config import RandomizationConfig, SprintConfig
     from training.envs import SprintEnv
@@ -136,7 +159,7 @@ def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtoc
     env.sim.orientation_bias_deg = meta.orientation_bias_deg
     if proto.kind == "magma":
         env.sim.world.place_ball(MAGMA_BALL_M)
-    rec = CycleRecorder(env.sim.world)
+    rec = CycleRecorder(env.sim.world, {"torso_rot": lambda w: w.torso_rotation()} if keep_steps else None)
     rec.start()
     obs = env.reset(seed=seed)
     first, t_first = rec.n_samples - 1, rec.latest()[2]  # the hand-over sample and time (placed: the placement, 0, 0.0)
@@ -144,20 +167,34 @@ def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtoc
     robots = np.asarray(env.slot_robot).copy() if keyframe else np.arange(n)  # slot i drives world robot robots[i]
     early = np.asarray(env.early).copy() if keyframe else np.zeros(n, bool)
     done = np.zeros(n, bool)
+    log_cols: dict[str, list[np.ndarray]] = {k: [] for k in ("sample", "obs", "action", "est_heading_deg", "est_xy_m", "est_rot")}
     while not done.all():
-        obs = env.step(policy(obs))[0]
+        action = policy(obs)
+        if keep_steps:
+            st = env.sim.state
+            for k, v in (("sample", np.full(n, rec.n_samples - 1 - first)), ("obs", obs), ("action", action),
+                         ("est_heading_deg", st.heading_deg[robots]), ("est_xy_m", st.pos_xy_m[robots]),
+                         ("est_rot", st.torso_rot[robots])):
+                log_cols[k].append(np.array(v, copy=True))
+        obs = env.step(action)[0]
         xyz, up, t = rec.latest()
         done = _batch_done(xyz[robots], up[robots], t - t_first, proto, done)
     rec.detach()
     data = rec.snapshot()
+    logs = {k: np.stack(v, axis=1) for k, v in log_cols.items()} if keep_steps else {}  # (n, S, ...)
     out = []
     for i, r in enumerate(robots):
         d = data.robot(int(r), first)
         t_s = d["t_s"] - d["t_s"][0]
         end, reason = _sprint_end_index(t_s, d["xyz_m"], d["up_z"], proto)
         k = slice(0, end + 1)
+        steps = None
+        if keep_steps:
+            s = logs["sample"][i] <= end
+            steps = StepLog(*(logs[c][i][s] for c in ("sample", "obs", "action", "est_heading_deg", "est_xy_m", "est_rot")),
+                            torso_rot=data.extra["torso_rot"][first:, r][k], cal_offset_m=env.sim.world.cal_offset_m[r].copy())
         out.append(Episode(t_s[k], d["xyz_m"][k], d["up_z"][k], d["yaw_deg"][k], d["feet_contact"][k], reason == "fall", reason,
-                           early_handover=bool(early[i])))
+                           early_handover=bool(early[i]), steps=steps))
     env.close()
     return out
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from agent.handover_gate import resolve_gate
 from evaluation import summary as S
+from evaluation.fall_traces import ESTIMATE_ERRORS, merge_records
 from evaluation.parallel import run_parallel, split_batches
 from evaluation.policy import load_batch_policy
 from evaluation.tasks import SprintTask, StopTask, run_task
@@ -38,7 +39,8 @@ def parse_extents(spec: str) -> list[float]:
 
 def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: int = DEFAULT_BATCH, seed: int = 0,
                     max_time_s: float = 20.0, magma_episodes: int | None = None, progress: bool = True,
-                    niceness: int = 0, randomize: dict[str, Any] | None = None, start_mode: str = "placed") -> dict[str, Any]:
+                    niceness: int = 0, randomize: dict[str, Any] | None = None, start_mode: str = "placed",
+                    fall_traces: bool = False) -> dict[str, Any]:
     """Sprint protocols: ``episodes`` from (-14, 0) (Fig. 3/4a, 28 m, heading, flight) and
     ``magma_episodes`` (default the same number) of the magmaChallenge run benchmark.
     ``randomize``: ``training.config.RandomizationConfig`` fields applied to every robot
@@ -53,23 +55,32 @@ def evaluate_sprint(model: str, episodes: int = 1000, workers: int = 2, batch: i
     tasks: list[SprintTask] = []
     for j, n in enumerate(split_batches(episodes, batch)):
         tasks.append(SprintTask(str(model), "paper", n, seed + 1000 * j, max_time_s, want_trace=(j == 0), randomize=rand,
-                                start_mode=start_mode))
+                                start_mode=start_mode, fall_traces=fall_traces))
     for j, n in enumerate(split_batches(magma_n, batch)):
-        tasks.append(SprintTask(str(model), "magma", n, seed + 500_000 + 1000 * j, randomize=rand, start_mode=start_mode))
+        tasks.append(SprintTask(str(model), "magma", n, seed + 500_000 + 1000 * j, randomize=rand, start_mode=start_mode,
+                                fall_traces=fall_traces))
     tasks.sort(key=lambda t: -t.n)
     t0 = time.time()
-    paper, magma, trace = [], [], None
+    paper, magma, trace, fall_records = [], [], None, []
     for out in run_parallel(run_task, tasks, workers, progress, niceness):
         task = out["task"]
         (paper if task.kind == "paper" else magma).extend(out["episodes"])
         if out["trace"] is not None:
             trace = out["trace"]
+        if out["fall_traces"] is not None:
+            fall_records.append((task.kind, task.seed, out["fall_traces"]))
     early = sum(e.pop("early_handover") for e in paper + magma)  # keyframe: a slot took a robot still crouching
     result = S.sprint_summary(paper, magma, S.start_lines_m())
     result.update({"model": str(model), "robot_type": meta.robot_type, "orientation_bias_deg": meta.orientation_bias_deg,
                    "simulator": "embedded", "mujoco": engine_version(), "trace": trace, "wall_time_s": round(time.time() - t0, 1), "seed": seed,
                    "randomization": dict(rand), "start_mode": start_mode,
                    "early_handovers": early})
+    if fall_traces:
+        from agent.observation import observation_layout
+        from agent.robot import nao
+
+        names = [n for n, _ in observation_layout(nao(meta.robot_type))] + list(ESTIMATE_ERRORS)
+        result["fall_traces"] = merge_records(fall_records, names)
     return result
 
 

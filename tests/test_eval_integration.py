@@ -264,3 +264,63 @@ def test_cli_start_mode_is_recorded(models, capsys):
                  "--workers", "0", "--start", "keyframe", "--json", "--no-progress"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["start_mode"] == "keyframe" and res["early_handovers"] == 0 and res["episodes"] == 2
+
+
+def test_step_log_pairs_each_observation_with_its_action_and_the_ground_truth(models):
+    """``keep_steps``: one row per policy step (every 3rd sample), the recorded torso rotation is
+    the one the fall rule reads, and the calibration error is the robot's own."""
+    from agent.observation import observation_size
+    from agent.robot import nao
+
+    eps = run_sprint_batch(load_batch_policy(models["random"], "sprint"), 3, 0, SprintProtocol.paper(3.0), keep_steps=True)
+    for e in eps:
+        s = e.steps
+        assert np.array_equal(s.sample, np.arange(s.sample.size) * 3) and s.sample[-1] <= e.t_s.size - 1
+        assert s.obs.shape == (s.sample.size, observation_size(nao(0))) and s.action.shape == (s.sample.size, 20)
+        assert np.all(np.abs(s.action) <= 1.0)
+        assert s.torso_rot.shape == (e.t_s.size, 3, 3) and np.allclose(s.torso_rot[:, 2, 2], e.up_z)
+        assert np.all(np.abs(s.cal_offset_m) <= 0.005) and np.abs(s.cal_offset_m).max() > 0
+        # placed at the start: the world model knows where it is to within vision's noise
+        assert np.linalg.norm(s.est_xy_m[1] - e.xyz_m[3, :2]) < 0.3
+    assert len({tuple(e.steps.cal_offset_m) for e in eps}) == 3
+    assert run_sprint_batch(load_batch_policy(models["random"], "sprint"), 1, 0, SprintProtocol.paper(0.5))[0].steps is None
+
+
+def test_fall_traces_keep_each_falls_last_seconds_and_the_survivors_envelope(models):
+    from evaluation.evaluate import evaluate_sprint
+    from evaluation.fall_traces import ESTIMATE_ERRORS, FALL_WINDOW_S, first_deviations
+
+    fell = evaluate_sprint(str(models["random"]), episodes=3, workers=0, max_time_s=3.0, magma_episodes=1,
+                           progress=False, fall_traces=True)
+    ft = fell["fall_traces"]
+    assert len(ft["falls"]) == fell["falls"] + fell["magma_falls"] > 0
+    assert ft["signal_names"][-4:] == list(ESTIMATE_ERRORS) and ft["signal_names"][2] == "orientation"
+    for f in ft["falls"]:
+        assert f["kind"] in ("paper", "magma") and f["direction"] in ("forward", "backward", "left", "right")
+        assert f["t_s"][-1] == f["fall_time_s"] and f["t_s"][-1] - f["t_s"][0] <= FALL_WINDOW_S + 1e-9
+        assert M.is_fallen(f["xyz_m"][-1][2], f["up_z"][-1]) and not M.is_fallen(f["xyz_m"][-2][2], f["up_z"][-2])
+        assert len(f["signals"]) == len(f["action"]) == len(f["step_t_s"])
+        assert len(f["signals"][0]) == len(ft["signal_names"])
+    stood = evaluate_sprint(str(models["hold"]), episodes=2, workers=0, max_time_s=3.0, magma_episodes=0, progress=False,
+                            fall_traces=True)["fall_traces"]
+    env, names = stood["envelope"], stood["signal_names"]
+    assert stood["falls"] == [] and len(stood["survivor_cal_offset_m"]) == 2
+    assert env["n"] == 2 * 16  # two robots' steps at 2.04 .. 2.94 s (the last step, 3.0 s, ends the run)
+    assert len(env["mean"]) == len(env["std"]) == len(names)
+    # standing still: the world model's lean matches the truth to a few degrees
+    for k in ("est_lean_fwd_err_deg", "est_lean_right_err_deg"):
+        assert abs(env["mean"][names.index(k)]) < 3.0
+    # a fall trace built on that envelope: one signal 10 SD off at the 3rd step from the end, the rest at the mean
+    j = names.index("orientation")  # vision noise moves it even standing still (a still gyro reads exactly 0)
+    sig = np.tile(env["mean"], (5, 1))
+    sig[2:, j] += 10 * env["std"][j]
+    fall = {"signals": sig.tolist(), "step_t_s": [0.0, 0.06, 0.12, 0.18, 0.24], "fall_time_s": 0.26}
+    assert first_deviations(fall, env, names) == [("orientation", 0.14, 10.0)]
+    assert first_deviations(fall, env, names, z_min=11.0) == []
+
+
+def test_cli_fall_traces_are_embedded_only(models, caplog):
+    from evaluation.cli import main
+
+    assert main(["sprint", "--model", str(models["hold"]), "--host", "127.0.0.1", "--fall-traces", "--no-progress"]) == 1
+    assert "--fall-traces applies to the embedded simulator only" in caplog.text

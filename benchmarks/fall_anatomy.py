@@ -1,0 +1,117 @@
+"""Why a sprint export falls: read the fall traces of ``agent-eval sprint --fall-traces``.
+
+    .venv/bin/agent-eval sprint --model M --episodes 1000 --fall-traces --out eval.json
+    .venv/bin/python benchmarks/fall_anatomy.py eval.json [--z 4] [--plot falls.png] [--out anatomy.json]
+
+Per fall: protocol, time and x of the fall, its direction (the larger torso lean at the
+fallen sample), the robot's fixed vision calibration error, and the signals (observation
+values and world-model errors, ``evaluation.fall_traces``) that left ``--z`` standard
+deviations of the survivors' steady running first, with how long before the fall. Then the
+counts over all falls: directions, how often each signal deviated and its median lead time,
+and whether the fallen robots' calibration errors differ from the survivors' (the rank of
+their mean |error| among survivors, per axis). ``--plot``: the lean, heading-error and
+foot-contact traces of every fall against time to the fall (matplotlib).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaluation.fall_traces import first_deviations
+
+
+def anatomy(result: dict[str, Any], z_min: float = 4.0) -> dict[str, Any]:
+    """Per-fall rows and the summary over falls of one ``agent-eval sprint --fall-traces`` result."""
+    ft = result["fall_traces"]
+    names, env = ft["signal_names"], ft["envelope"]
+    rows, first_names, leads = [], Counter(), {}
+    for f in ft["falls"]:
+        dev = first_deviations(f, env, names, z_min)
+        for name, lead, _ in dev:
+            first_names[name] += 1
+            leads.setdefault(name, []).append(lead)
+        rows.append({"kind": f["kind"], "batch_seed": f["batch_seed"], "index": f["index"], "fall_time_s": f["fall_time_s"],
+                     "fall_x_m": f["fall_xyz_m"][0], "direction": f["direction"], "cal_offset_m": f["cal_offset_m"],
+                     "first_deviations": dev[:6]})
+    cal_ok = np.abs(np.asarray(ft["survivor_cal_offset_m"], float).reshape(-1, 3))
+    cal_fell = np.abs(np.asarray([f["cal_offset_m"] for f in ft["falls"]], float).reshape(-1, 3))
+    cal_rank = ([float((cal_ok[:, a] < cal_fell[:, a]).mean(axis=0).mean()) for a in range(3)]
+                if cal_ok.size and cal_fell.size else [])
+    return {"model": result.get("model"), "falls": len(rows), "survivor_steps": env["n"], "z_min": z_min,
+            "directions": dict(Counter(r["direction"] for r in rows)),
+            "signal_counts": [(n, c, float(np.median(leads[n]))) for n, c in first_names.most_common()],
+            "cal_abs_mean_fell_m": cal_fell.mean(axis=0).tolist() if cal_fell.size else [],
+            "cal_abs_mean_ok_m": cal_ok.mean(axis=0).tolist() if cal_ok.size else [],
+            "cal_rank_fell_among_ok": cal_rank, "rows": rows}
+
+
+def _print(a: dict[str, Any]) -> None:
+    print(f"{a['model']}: {a['falls']} falls; envelope from {a['survivor_steps']} survivor steps; |z| >= {a['z_min']}")
+    print(f"{'kind':5s} {'seed':>6s} {'#':>3s} {'t s':>6s} {'x m':>6s} {'dir':>8s}  first deviations (signal lead s z)")
+    for r in a["rows"]:
+        dev = "; ".join(f"{n} {lead:.2f} {z:+.1f}" for n, lead, z in r["first_deviations"][:4])
+        print(f"{r['kind']:5s} {r['batch_seed']:6d} {r['index']:3d} {r['fall_time_s']:6.2f} {r['fall_x_m']:6.2f} "
+              f"{r['direction']:>8s}  {dev}")
+    print("directions:", a["directions"])
+    print("signals that deviated (count, median lead s):")
+    for n, c, lead in a["signal_counts"][:15]:
+        print(f"  {n:28s} {c:3d} {lead:5.2f}")
+    if a["cal_rank_fell_among_ok"]:
+        f, o = a["cal_abs_mean_fell_m"], a["cal_abs_mean_ok_m"]
+        print("calibration |error| mm, fallen vs survivors: " + ", ".join(
+            f"{ax} {1000 * f[i]:.2f} vs {1000 * o[i]:.2f} (rank {a['cal_rank_fell_among_ok'][i]:.2f})"
+            for i, ax in enumerate("xyz")))
+
+
+def plot(result: dict[str, Any], path: Path) -> None:
+    """Lean forward/right, world-model heading error and both-feet-off of every fall vs time to it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ft = result["fall_traces"]
+    head = ft["signal_names"].index("est_heading_err_deg")
+    fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    for f in ft["falls"]:
+        t = np.asarray(f["t_s"]) - f["fall_time_s"]
+        ax[0].plot(t, f["lean_fwd_deg"], lw=0.8)
+        ax[1].plot(t, f["lean_right_deg"], lw=0.8)
+        ax[2].plot(np.asarray(f["step_t_s"]) - f["fall_time_s"], np.asarray(f["signals"])[:, head], lw=0.8)
+        ax[3].plot(t, (~np.asarray(f["feet_contact"], bool).any(axis=1)).astype(float) + 0.02 * len(ax[3].lines), lw=0.8)
+    for a, label in zip(ax, ("forward lean deg", "right lean deg", "world-model heading error deg", "both feet off")):
+        a.set_ylabel(label)
+        a.grid(alpha=0.3)
+    ax[-1].set_xlabel("time to the fall s")
+    fig.suptitle(f"{Path(str(result.get('model'))).name}: {len(ft['falls'])} falls")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("eval", type=Path, help="agent-eval sprint --fall-traces JSON")
+    ap.add_argument("--z", type=float, default=4.0, help="deviation threshold in survivor standard deviations")
+    ap.add_argument("--plot", type=Path, default=None, help="write the falls' traces to this PNG")
+    ap.add_argument("--out", type=Path, default=None, help="write the anatomy as JSON")
+    args = ap.parse_args()
+    result = json.loads(args.eval.read_text())
+    if "fall_traces" not in result:
+        raise SystemExit(f"{args.eval}: no fall_traces (run agent-eval sprint with --fall-traces)")
+    a = anatomy(result, args.z)
+    _print(a)
+    if args.out is not None:
+        args.out.write_text(json.dumps(a, indent=1) + "\n")
+    if args.plot is not None:
+        plot(result, args.plot)
+        print("wrote", args.plot)
+
+
+if __name__ == "__main__":
+    main()
