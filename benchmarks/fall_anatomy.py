@@ -41,7 +41,8 @@ def anatomy(result: dict[str, Any], z_min: float = 4.0) -> dict[str, Any]:
                      "first_deviations": dev[:6]})
     cal_ok = np.abs(np.asarray(ft["survivor_cal_offset_m"], float).reshape(-1, 3))
     cal_fell = np.abs(np.asarray([f["cal_offset_m"] for f in ft["falls"]], float).reshape(-1, 3))
-    cal_rank = ([float((cal_ok[:, a] < cal_fell[:, a]).mean(axis=0).mean()) for a in range(3)]
+    # per axis: the mean over fallen robots of the fraction of survivors with a smaller |error| (0.5: no difference)
+    cal_rank = ([float((cal_ok[None, :, a] < cal_fell[:, None, a]).mean()) for a in range(3)]
                 if cal_ok.size and cal_fell.size else [])
     return {"model": result.get("model"), "falls": len(rows), "survivor_steps": env["n"], "z_min": z_min,
             "directions": dict(Counter(r["direction"] for r in rows)),
@@ -91,7 +92,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
     ax[-1].set_xlabel("time to the fall s")
     fig.suptitle(f"{Path(str(result.get('model'))).name}: {len(ft['falls'])} falls")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=80)
 
 
 def main() -> None:

@@ -163,17 +163,20 @@ def merge_records(records: Sequence[tuple[str, int, dict[str, Any]]], names: Seq
 
 
 def first_deviations(fall: dict[str, Any], envelope: dict[str, Any], names: Sequence[str], z_min: float = 4.0,
-                     min_std: float = 1e-6, ignore: Sequence[str] = ("counter",)) -> list[tuple[str, float, float]]:
+                     min_std: float = 1e-6, ignore: Sequence[str] = ("counter",),
+                     steady_from_s: float = STEADY_FROM_S) -> list[tuple[str, float, float]]:
     """(signal name, lead time s before the fall, z-score) of every signal whose value left
     ``z_min`` standard deviations of the envelope's mean, at its first such step, earliest
-    first. Signals with no spread in the envelope and those in ``ignore`` (the step counter
-    is a clock, not a state) are skipped."""
+    first. Only steps from ``steady_from_s`` on count (the envelope's own domain: the start
+    is not steady running); signals with no spread in the envelope and those in ``ignore``
+    (the step counter is a clock, not a state) are skipped."""
     mean, std = np.asarray(envelope["mean"], float), np.asarray(envelope["std"], float)
-    sig = np.asarray(fall["signals"], float)
-    if sig.size == 0 or mean.shape != sig.shape[1:]:  # no steps, or no survivors to compare with
+    t = np.asarray(fall["step_t_s"], float)
+    sig = np.asarray(fall["signals"], float).reshape(t.size, -1)[t >= steady_from_s - 1e-9]
+    if sig.size == 0 or mean.shape != sig.shape[1:]:  # no steady steps, or no survivors to compare with
         return []
     z = (sig - mean) / np.where(std > min_std, std, np.inf)
-    lead = fall["fall_time_s"] - np.asarray(fall["step_t_s"], float)
+    lead = fall["fall_time_s"] - t[t >= steady_from_s - 1e-9]
     out = []
     for j in np.flatnonzero((np.abs(z) >= z_min).any(axis=0)):
         if names[j] in ignore:

@@ -314,9 +314,11 @@ def test_fall_traces_keep_each_falls_last_seconds_and_the_survivors_envelope(mod
     j = names.index("orientation")  # vision noise moves it even standing still (a still gyro reads exactly 0)
     sig = np.tile(env["mean"], (5, 1))
     sig[2:, j] += 10 * env["std"][j]
-    fall = {"signals": sig.tolist(), "step_t_s": [0.0, 0.06, 0.12, 0.18, 0.24], "fall_time_s": 0.26}
+    fall = {"signals": sig.tolist(), "step_t_s": [2.0, 2.06, 2.12, 2.18, 2.24], "fall_time_s": 2.26}
     assert first_deviations(fall, env, names) == [("orientation", 0.14, 10.0)]
     assert first_deviations(fall, env, names, z_min=11.0) == []
+    assert first_deviations(fall, env, names, steady_from_s=2.15) == [("orientation", 0.08, 10.0)]
+    assert first_deviations(fall, env, names, steady_from_s=3.0) == []  # the start is not steady running
 
 
 def test_cli_fall_traces_are_embedded_only(models, caplog):
