@@ -32,8 +32,9 @@ ESTIMATE_ERRORS = ("est_heading_err_deg", "est_lean_fwd_err_deg", "est_lean_righ
 
 
 def lean_right_deg(up_torso: np.ndarray) -> np.ndarray:
-    """Sideways lean (deg, + = toward the torso's right, +x) from world up in the torso frame (..., 3)."""
-    return np.degrees(np.arcsin(np.clip(np.asarray(up_torso)[..., 0], -1.0, 1.0)))
+    """Sideways lean (deg, + = toward the torso's right, +x, going down) from world up in the torso
+    frame (..., 3): leaning right, up points toward the torso's left (-x)."""
+    return -np.degrees(np.arcsin(np.clip(np.asarray(up_torso)[..., 0], -1.0, 1.0)))
 
 
 def leans_deg(rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

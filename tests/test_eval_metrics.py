@@ -213,3 +213,19 @@ def test_sprint_summary_lists_where_the_runs_fell():
     dropped.xyz_m[dropped.t_s >= 1.5, 2] = 0.2
     res = s.sprint_summary([], [s.magma_episode_metrics(e) for e in (tilted, dropped, upright)], lines)
     assert res["magma_falls"] == 2 and res["magma_fall_distance_x_m"] == [3.0, 6.0] and res["magma_fall_time_s"] == [1.5, 3.0]
+
+
+@pytest.mark.parametrize("axis, angle_deg, direction", [
+    ("x", -30.0, "forward"), ("x", 30.0, "backward"), ("y", 30.0, "right"), ("y", -30.0, "left")])
+def test_fall_direction_reads_the_torsos_lean(axis, angle_deg, direction):
+    """Torso frame x right, y forward, z up. Pitching forward about x by -30 deg tips +y down;
+    rolling about y by +30 deg tips +x (the right side) down."""
+    from evaluation.fall_traces import fall_direction, leans_deg
+
+    a = np.radians(angle_deg)
+    c, s = np.cos(a), np.sin(a)
+    rot = (np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) if axis == "x" else np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]))
+    fwd, right = leans_deg(rot)
+    assert fall_direction(rot) == direction
+    assert abs(float(fwd if axis == "x" else right)) == pytest.approx(30.0)
+    assert float(right if axis == "x" else fwd) == pytest.approx(0.0, abs=1e-9)
