@@ -102,7 +102,10 @@ def main() -> None:
     ap.add_argument("--plot", type=Path, default=None, help="write the falls' traces to this PNG")
     ap.add_argument("--out", type=Path, default=None, help="write the anatomy as JSON")
     args = ap.parse_args()
-    result = json.loads(args.eval.read_text())
+    try:
+        result = json.loads(args.eval.read_text())
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"{args.eval}: cannot read an agent-eval JSON ({e})") from None
     if "fall_traces" not in result:
         raise SystemExit(f"{args.eval}: no fall_traces (run agent-eval sprint with --fall-traces)")
     a = anatomy(result, args.z)
