@@ -26,19 +26,42 @@ import numpy as np
 from evaluation.fall_traces import first_deviations
 
 
-def anatomy(result: dict[str, Any], z_min: float = 4.0) -> dict[str, Any]:
-    """Per-fall rows and the summary over falls of one ``agent-eval sprint --fall-traces`` result."""
+def signal_group(name: str) -> str:
+    """The sensor a signal comes from: ``d_force_rf_fy`` -> "force_rf", ``gyro_x`` -> "gyro",
+    ``joint_rlj3`` -> "joint_rl", ``est_heading_err_deg`` -> "est_heading"."""
+    n = name[2:] if name.startswith("d_") else name
+    if n.startswith("force_"):
+        return n[:8]
+    if n.startswith("joint_"):
+        return n[:8]
+    if n.startswith("est_"):
+        return f"est_{n.split('_')[1]}"
+    return n.split("_")[0]
+
+
+def anatomy(result: dict[str, Any], z_min: float = 4.0, last_s: float = 0.2) -> dict[str, Any]:
+    """Per-fall rows and the summary over falls of one ``agent-eval sprint --fall-traces`` result.
+    ``last_s``: the world-model error maxima leave out the fall's last seconds (the torso is going down)."""
     ft = result["fall_traces"]
     names, env = ft["signal_names"], ft["envelope"]
-    rows, first_names, leads = [], Counter(), {}
+    mean, std = np.asarray(env["mean"], float), np.asarray(env["std"], float)
+    rows, first_names, leads, first_groups = [], Counter(), {}, {}
+    head = names.index("est_heading_err_deg")
     for f in ft["falls"]:
         dev = first_deviations(f, env, names, z_min)
         for name, lead, _ in dev:
             first_names[name] += 1
             leads.setdefault(name, []).append(lead)
+        if dev:  # the sensor(s) whose signal deviated at the earliest step
+            for g in sorted({signal_group(n) for n, lead, _ in dev if lead == dev[0][1]}):
+                first_groups.setdefault(g, []).append(dev[0][1])
+        sig, t = np.asarray(f["signals"], float), np.asarray(f["step_t_s"], float)
+        before = sig[t <= f["fall_time_s"] - last_s + 1e-9]
+        est_z = np.abs((before[:, -4:] - mean[-4:]) / np.where(std[-4:] > 0, std[-4:], np.inf)) if before.size else np.zeros((1, 4))
         rows.append({"kind": f["kind"], "batch_seed": f["batch_seed"], "index": f["index"], "fall_time_s": f["fall_time_s"],
                      "fall_x_m": f["fall_xyz_m"][0], "direction": f["direction"], "cal_offset_m": f["cal_offset_m"],
-                     "first_deviations": dev[:6]})
+                     "max_abs_est_heading_err_deg": float(np.abs(before[:, head]).max()) if before.size else float("nan"),
+                     "max_est_error_z": float(est_z.max()), "first_deviations": dev[:6]})
     cal_ok = np.abs(np.asarray(ft["survivor_cal_offset_m"], float).reshape(-1, 3))
     cal_fell = np.abs(np.asarray([f["cal_offset_m"] for f in ft["falls"]], float).reshape(-1, 3))
     # per axis: the mean over fallen robots of the fraction of survivors with a smaller |error| (0.5: no difference)
@@ -46,6 +69,11 @@ def anatomy(result: dict[str, Any], z_min: float = 4.0) -> dict[str, Any]:
                 if cal_ok.size and cal_fell.size else [])
     return {"model": result.get("model"), "falls": len(rows), "survivor_steps": env["n"], "z_min": z_min,
             "directions": dict(Counter(r["direction"] for r in rows)),
+            "first_sensor_counts": sorted(((g, len(v), float(np.median(v))) for g, v in first_groups.items()),
+                                          key=lambda r: -r[1]),
+            "est_heading_err_normal_deg": [float(mean[head]), float(std[head])],
+            "max_abs_est_heading_err_deg": max((r["max_abs_est_heading_err_deg"] for r in rows), default=float("nan")),
+            "max_est_error_z": max((r["max_est_error_z"] for r in rows), default=float("nan")),
             "signal_counts": [(n, c, float(np.median(leads[n]))) for n, c in first_names.most_common()],
             "cal_abs_mean_fell_m": cal_fell.mean(axis=0).tolist() if cal_fell.size else [],
             "cal_abs_mean_ok_m": cal_ok.mean(axis=0).tolist() if cal_ok.size else [],
@@ -60,6 +88,11 @@ def _print(a: dict[str, Any]) -> None:
         print(f"{r['kind']:5s} {r['batch_seed']:6d} {r['index']:3d} {r['fall_time_s']:6.2f} {r['fall_x_m']:6.2f} "
               f"{r['direction']:>8s}  {dev}")
     print("directions:", a["directions"])
+    print("sensor that deviated first (falls, median lead s):",
+          ", ".join(f"{g} {c} ({lead:.2f})" for g, c, lead in a["first_sensor_counts"]))
+    m, sd = a["est_heading_err_normal_deg"]
+    print(f"world model until the last 0.2 s: |heading error| <= {a['max_abs_est_heading_err_deg']:.1f} deg "
+          f"(normal {m:+.2f} +- {sd:.2f}), its errors within {a['max_est_error_z']:.1f} SD")
     print("signals that deviated (count, median lead s):")
     for n, c, lead in a["signal_counts"][:15]:
         print(f"  {n:28s} {c:3d} {lead:5.2f}")
