@@ -108,6 +108,10 @@ class StepLog:
     cal_offset_m: np.ndarray
 
 
+#: The per-step columns of ``StepLog``, in its field order (the rest are per sample / per robot).
+_STEP_COLS = ("sample", "obs", "action", "est_heading_deg", "est_xy_m", "est_rot")
+
+
 def _sprint_end_index(t: np.ndarray, xyz: np.ndarray, up: np.ndarray, proto: SprintProtocol) -> tuple[int, str]:
     """(last sample index, reason) of one robot's episode: samples ``t`` (s from its start),
     torso ``xyz`` (m) and up-vector z ``up``."""
@@ -167,7 +171,7 @@ def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtoc
     robots = np.asarray(env.slot_robot).copy() if keyframe else np.arange(n)  # slot i drives world robot robots[i]
     early = np.asarray(env.early).copy() if keyframe else np.zeros(n, bool)
     done = np.zeros(n, bool)
-    log_cols: dict[str, list[np.ndarray]] = {k: [] for k in ("sample", "obs", "action", "est_heading_deg", "est_xy_m", "est_rot")}
+    log_cols: dict[str, list[np.ndarray]] = {k: [] for k in _STEP_COLS}
     while not done.all():
         action = policy(obs)
         if keep_steps:
@@ -191,7 +195,7 @@ def run_sprint_batch(policy: BatchPolicy, n: int, seed: int, proto: SprintProtoc
         steps = None
         if keep_steps:
             s = logs["sample"][i] <= end
-            steps = StepLog(*(logs[c][i][s] for c in ("sample", "obs", "action", "est_heading_deg", "est_xy_m", "est_rot")),
+            steps = StepLog(*(logs[c][i][s] for c in _STEP_COLS),
                             torso_rot=data.extra["torso_rot"][first:, r][k], cal_offset_m=env.sim.world.cal_offset_m[r].copy())
         out.append(Episode(t_s[k], d["xyz_m"][k], d["up_z"][k], d["yaw_deg"][k], d["feet_contact"][k], reason == "fall", reason,
                            early_handover=bool(early[i]), steps=steps))
