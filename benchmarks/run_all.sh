@@ -491,17 +491,18 @@ $PY -m training.plots $HEAD docs/img/sprint_type0_head_curve.png
 # 276.28M and forked on nominal physics (runs/sprint_type0_nom -> 281.16M), a fall penalty of 50 on that
 # (runs/sprint_type0_nomfp -> 285.82M), and an action std of 0.055 on the randomised head run (runs/sprint_type0_headstd)
 NOM=runs/sprint_type0_nom; NOMFP=runs/sprint_type0_nomfp; HSTD=runs/sprint_type0_headstd
-S40="$NOM/sprint_280.7M.onnx $NOMFP/sprint_284.8M.onnx $HSTD/sprint_279.6M.onnx $HSTD/sprint_283.0M.onnx"
+S40="$NOM/sprint_280.7M.onnx $NOMFP/sprint_284.8M.onnx $HSTD/sprint_279.6M.onnx $HSTD/sprint_283.0M.onnx $HSTD/sprint_286.9M.onnx"
 $PY benchmarks/gait_limits.py --models $S40 --out benchmarks/gait_limits_type0_session40.json > /dev/null
 fall_screen() {  # fall_screen MODEL OUT_NAME: 1,000 + 1,000 placed, seed 0, with fall traces, then their anatomy
   $BIN/agent-eval sprint --model $1 --episodes 1000 --seed 0 --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_$2.json > /dev/null
 }
 fall_screen models/sprint_type0.onnx shipped_177.5M_placed_1000_seed0_falls
 fall_screen $HEAD/sprint_275.4M.onnx head_275.4M_placed_1000_seed0_falls
-for m in "nom 280.7M" "nomfp 284.8M" "headstd 279.6M" "headstd 283.0M"; do set -- $m; fall_screen runs/sprint_type0_$1/sprint_$2.onnx ${1}_${2}_placed_1000_seed0; done
+for m in "nom 280.7M" "nomfp 284.8M" "headstd 279.6M" "headstd 283.0M" "headstd 286.9M"; do set -- $m; fall_screen runs/sprint_type0_$1/sprint_$2.onnx ${1}_${2}_placed_1000_seed0; done
 for f in shipped_177.5M_placed_1000_seed0_falls:shipped_177.5M head_275.4M_placed_1000_seed0_falls:head_275.4M \
          nom_280.7M_placed_1000_seed0:nom_280.7M nomfp_284.8M_placed_1000_seed0:nomfp_284.8M \
-         headstd_279.6M_placed_1000_seed0:headstd_279.6M headstd_283.0M_placed_1000_seed0:headstd_283.0M; do
+         headstd_279.6M_placed_1000_seed0:headstd_279.6M headstd_283.0M_placed_1000_seed0:headstd_283.0M \
+         headstd_286.9M_placed_1000_seed0:headstd_286.9M; do
   $PY benchmarks/fall_anatomy.py benchmarks/eval_sprint_type0_${f%%:*}.json --out benchmarks/fall_anatomy_type0_${f##*:}.json > /dev/null
 done
 $PY benchmarks/fall_anatomy.py benchmarks/eval_sprint_type0_head_275.4M_placed_1000_seed0_falls.json --plot docs/img/fall_anatomy_type0_head_275.4M.png > /dev/null
