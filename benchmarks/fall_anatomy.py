@@ -23,16 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.fall_traces import first_deviations
+from evaluation.fall_traces import ESTIMATE_ERRORS, first_deviations, z_scores
 
 
 def signal_group(name: str) -> str:
     """The sensor a signal comes from: ``d_force_rf_fy`` -> "force_rf", ``gyro_x`` -> "gyro",
     ``joint_rlj3`` -> "joint_rl", ``est_heading_err_deg`` -> "est_heading"."""
     n = name[2:] if name.startswith("d_") else name
-    if n.startswith("force_"):
-        return n[:8]
-    if n.startswith("joint_"):
+    if n.startswith(("force_", "joint_")):
         return n[:8]
     if n.startswith("est_"):
         return f"est_{n.split('_')[1]}"
@@ -44,7 +42,6 @@ def anatomy(result: dict[str, Any], z_min: float = 4.0, last_s: float = 0.2) -> 
     ``last_s``: the world-model error maxima leave out the fall's last seconds (the torso is going down)."""
     ft = result["fall_traces"]
     names, env = ft["signal_names"], ft["envelope"]
-    mean, std = np.asarray(env["mean"], float), np.asarray(env["std"], float)
     rows, first_names, leads, first_groups = [], Counter(), {}, {}
     head = names.index("est_heading_err_deg")
     for f in ft["falls"]:
@@ -57,7 +54,7 @@ def anatomy(result: dict[str, Any], z_min: float = 4.0, last_s: float = 0.2) -> 
                 first_groups.setdefault(g, []).append(dev[0][1])
         sig, t = np.asarray(f["signals"], float), np.asarray(f["step_t_s"], float)
         before = sig[t <= f["fall_time_s"] - last_s + 1e-9]
-        est_z = np.abs((before[:, -4:] - mean[-4:]) / np.where(std[-4:] > 0, std[-4:], np.inf)) if before.size else np.zeros((1, 4))
+        est_z = np.abs(z_scores(before, env)[:, -len(ESTIMATE_ERRORS):]) if before.size else np.zeros(1)
         rows.append({"kind": f["kind"], "batch_seed": f["batch_seed"], "index": f["index"], "fall_time_s": f["fall_time_s"],
                      "fall_x_m": f["fall_xyz_m"][0], "direction": f["direction"], "cal_offset_m": f["cal_offset_m"],
                      "max_abs_est_heading_err_deg": float(np.abs(before[:, head]).max()) if before.size else float("nan"),
@@ -71,7 +68,7 @@ def anatomy(result: dict[str, Any], z_min: float = 4.0, last_s: float = 0.2) -> 
             "directions": dict(Counter(r["direction"] for r in rows)),
             "first_sensor_counts": sorted(((g, len(v), float(np.median(v))) for g, v in first_groups.items()),
                                           key=lambda r: -r[1]),
-            "est_heading_err_normal_deg": [float(mean[head]), float(std[head])],
+            "est_heading_err_normal_deg": [float(env["mean"][head]), float(env["std"][head])],
             "max_abs_est_heading_err_deg": max((r["max_abs_est_heading_err_deg"] for r in rows), default=float("nan")),
             "max_est_error_z": max((r["max_est_error_z"] for r in rows), default=float("nan")),
             "signal_counts": [(n, c, float(np.median(leads[n]))) for n, c in first_names.most_common()],

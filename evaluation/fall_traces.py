@@ -163,6 +163,13 @@ def merge_records(records: Sequence[tuple[str, int, dict[str, Any]]], names: Seq
             "falls": falls, "survivor_cal_offset_m": cal_ok}
 
 
+def z_scores(signals: np.ndarray, envelope: dict[str, Any], min_std: float = 1e-6) -> np.ndarray:
+    """``signals`` (..., D) in SDs from the envelope's mean (``merge_records``' "envelope"); 0 for
+    a signal whose SD is at most ``min_std`` (no spread to measure against)."""
+    mean, std = np.asarray(envelope["mean"], float), np.asarray(envelope["std"], float)
+    return (np.asarray(signals, float) - mean) / np.where(std > min_std, std, np.inf)
+
+
 def first_deviations(fall: dict[str, Any], envelope: dict[str, Any], names: Sequence[str], z_min: float = 4.0,
                      min_std: float = 1e-6, ignore: Sequence[str] = ("counter",),
                      steady_from_s: float = STEADY_FROM_S) -> list[tuple[str, float, float]]:
@@ -171,13 +178,13 @@ def first_deviations(fall: dict[str, Any], envelope: dict[str, Any], names: Sequ
     first. Only steps from ``steady_from_s`` on count (the envelope's own domain: the start
     is not steady running); signals with no spread in the envelope and those in ``ignore``
     (the step counter is a clock, not a state) are skipped."""
-    mean, std = np.asarray(envelope["mean"], float), np.asarray(envelope["std"], float)
     t = np.asarray(fall["step_t_s"], float)
-    sig = np.asarray(fall["signals"], float).reshape(t.size, -1)[t >= steady_from_s - 1e-9]
-    if sig.size == 0 or mean.shape != sig.shape[1:]:  # no steady steps, or no survivors to compare with
+    steady = t >= steady_from_s - 1e-9
+    sig = np.asarray(fall["signals"], float).reshape(t.size, -1)[steady]
+    if sig.size == 0 or len(envelope["mean"]) != sig.shape[1]:  # no steady steps, or no survivors to compare with
         return []
-    z = (sig - mean) / np.where(std > min_std, std, np.inf)
-    lead = fall["fall_time_s"] - t[t >= steady_from_s - 1e-9]
+    z = z_scores(sig, envelope, min_std)
+    lead = fall["fall_time_s"] - t[steady]
     out = []
     for j in np.flatnonzero((np.abs(z) >= z_min).any(axis=0)):
         if names[j] in ignore:
