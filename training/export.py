@@ -171,16 +171,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     log.info("behavior=%s robot_type=%d obs_dim=%d act_dim=%d", meta.behavior, meta.robot_type, meta.obs_dim, meta.act_dim)
     if args.measure_bias > 0:
-        from training.envs import OnnxBatchPolicy
-        from training.orientation_bias import measure, write_bias_to_onnx
+        from training.orientation_bias import measure_and_store
 
-        m = measure(OnnxBatchPolicy(str(args.out)), meta.robot_type, args.measure_bias, orientation_bias_deg=meta.orientation_bias_deg)
-        if m.episodes == 0:
-            log.error("no sprint episode travelled far enough to measure a heading bias")
+        if measure_and_store(args.out, args.measure_bias) is None:
             return 1
-        write_bias_to_onnx(args.out, meta.orientation_bias_deg + m.mean_deg)
-        log.info("heading bias %.2f +- %.2f deg over %d episodes -> orientation_bias_deg %.2f",
-                 m.mean_deg, m.std_deg, m.episodes, meta.orientation_bias_deg + m.mean_deg)
     return 0
 
 

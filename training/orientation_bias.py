@@ -74,10 +74,29 @@ def write_bias_to_onnx(path: Path, bias_deg: float, out: Path | None = None) -> 
     update_metadata(path, out, orientation_bias_deg=float(bias_deg))
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Measure (and with ``--write`` store) a policy's heading bias; returns the exit status."""
+def measure_and_store(path: Path, episodes: int, num_envs: int = 16, seed: int = 123,
+                      write: bool = True) -> BiasMeasurement | None:
+    """Measure the heading bias of the sprint policy file ``path`` with its current correction
+    applied and (``write``) store the corrected value; None (logged) if no episode travelled far
+    enough. The correction adds up: measured with ``old`` applied, the new one is old + mean."""
     from training.envs import OnnxBatchPolicy
 
+    pol = OnnxBatchPolicy(str(path))
+    old = float(pol.metadata.get("orientation_bias_deg", 0.0))
+    m = measure(pol, int(pol.metadata.get("robot_type", 0)), episodes, num_envs, seed, orientation_bias_deg=old)
+    log.info("heading deviation %.2f +- %.2f deg over %d episodes with bias %.2f (speed %.2f m/s, falls %.0f%%)",
+             m.mean_deg, m.std_deg, m.episodes, old, m.mean_speed_mps, 100 * m.fall_rate)
+    if m.episodes == 0:
+        log.error("%s: no sprint episode travelled far enough to measure a heading bias", path)
+        return None
+    if write:
+        write_bias_to_onnx(path, old + m.mean_deg)
+        log.info("orientation_bias_deg = %.2f written to %s", old + m.mean_deg, path)
+    return m
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure (and with ``--write`` store) a policy's heading bias; returns the exit status."""
     p = argparse.ArgumentParser(prog="python -m training.orientation_bias", description="Measure a sprint policy's heading bias.")
     p.add_argument("model", type=Path, help="exported sprint policy (.onnx)")
     p.add_argument("--episodes", type=int, default=200)
@@ -86,19 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write", action="store_true", help="store the measured bias in the model's metadata")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    pol = OnnxBatchPolicy(str(args.model))
-    meta = pol.metadata
-    old = float(meta.get("orientation_bias_deg", 0.0))
-    m = measure(pol, int(meta.get("robot_type", 0)), args.episodes, args.envs, args.seed, orientation_bias_deg=old)
-    log.info("heading deviation %.2f +- %.2f deg over %d episodes with bias %.2f (speed %.2f m/s, falls %.0f%%)",
-             m.mean_deg, m.std_deg, m.episodes, old, m.mean_speed_mps, 100 * m.fall_rate)
-    if args.write:
-        if m.episodes == 0:
-            log.error("no episode travelled far enough; nothing written")
-            return 1
-        write_bias_to_onnx(args.model, old + m.mean_deg)  # measured with ``old`` applied: the rest adds up
-        log.info("orientation_bias_deg = %.2f written to %s", old + m.mean_deg, args.model)
-    return 0
+    m = measure_and_store(args.model, args.episodes, args.envs, args.seed, write=args.write)
+    return 0 if m is not None or not args.write else 1
 
 
 if __name__ == "__main__":

@@ -1,0 +1,97 @@
+"""Action-mean ensembles of exported policies (training.ensemble) on real exports and real
+simulator observations: the graph's output is the members' mean, the runtime loads it, and
+members made for something else are refused with the reason."""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ort = pytest.importorskip("onnxruntime")
+pytest.importorskip("onnx")
+
+from agent.policy.metadata import ModelError  # noqa: E402
+from training.ensemble import ensemble_onnx, main  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+MEMBERS = [ROOT / "runs/sprint_type0_headstd/sprint_279.6M.onnx", ROOT / "runs/sprint_type0_headstd/sprint_283.0M.onnx"]
+
+
+def _run(path: Path, obs: np.ndarray) -> np.ndarray:
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    return sess.run(["action"], {"obs": obs})[0]
+
+
+def _real_observations() -> np.ndarray:
+    from training.envs import SprintEnv
+
+    env = SprintEnv(0, 8, seed=5)
+    batches = [env.reset()]
+    for _ in range(12):  # the first member running: the observations of a sprint under way
+        obs, *_ = env.step(_run(MEMBERS[0], batches[-1]))
+        batches.append(obs)
+    return np.concatenate(batches).astype(np.float32)
+
+
+def test_ensemble_action_is_the_members_mean_and_the_runtime_loads_it(tmp_path: Path):
+    from agent.policy.onnx_policy import load_policy
+    from agent.robot import nao
+    from training.export import read_metadata
+
+    out = tmp_path / "ens.onnx"
+    meta = ensemble_onnx(MEMBERS, out, command="python -m training.ensemble ...")
+    obs = _real_observations()
+    members = [_run(m, obs) for m in MEMBERS]
+    ens = _run(out, obs)
+    assert np.abs(members[0] - members[1]).max() > 0.01  # two different policies, so the mean is a real test
+    np.testing.assert_allclose(ens, (members[0] + members[1]) / 2, atol=1e-6)
+    assert read_metadata(out) == meta
+    m0, m1 = (read_metadata(m) for m in MEMBERS)
+    assert meta.behavior == "sprint" and meta.robot_type == 0 and meta.physics_hash == m0.physics_hash
+    assert meta.orientation_bias_deg == pytest.approx((m0.orientation_bias_deg + m1.orientation_bias_deg) / 2)
+    rec = meta.training["ensemble_of"]
+    assert [r["file"] for r in rec] == [m.name for m in MEMBERS]
+    assert rec[1]["sha256"] == hashlib.sha256(MEMBERS[1].read_bytes()).hexdigest()
+    assert meta.training["steps"] == max(m0.training["steps"], m1.training["steps"])
+    assert meta.training["commands"][-1].startswith("python -m training.ensemble")
+    policy = load_policy(out, nao(0), behavior="sprint")
+    np.testing.assert_allclose(policy.act(obs[0]), ens[0], atol=1e-6)
+
+
+@pytest.mark.parametrize("other, message", [
+    ("models/sprint_type1.onnx", "robot_type 1 != 0"),
+    ("models/stop_type0.onnx", "behavior 'stop' != 'sprint'"),
+])
+def test_ensemble_refuses_members_made_for_something_else(other: str, message: str, tmp_path: Path):
+    with pytest.raises(ModelError, match=message) as e:
+        ensemble_onnx([MEMBERS[0], ROOT / other], tmp_path / "ens.onnx")
+    assert other in str(e.value)
+    assert not (tmp_path / "ens.onnx").exists()
+
+
+def test_ensemble_cli_refuses_bad_files_with_their_name(tmp_path: Path, caplog):
+    bad = tmp_path / "garbage.onnx"
+    bad.write_bytes(b"not a model at all")
+    with caplog.at_level(logging.ERROR):
+        assert main([str(tmp_path / "ens.onnx"), str(MEMBERS[0]), str(bad)]) == 1
+        assert main([str(tmp_path / "ens.onnx"), str(MEMBERS[0]), str(tmp_path / "missing.onnx")]) == 1
+        assert main([str(tmp_path / "ens.onnx"), str(MEMBERS[0])]) == 1
+    text = caplog.text
+    assert "garbage.onnx: not an ONNX model" in text
+    assert "missing.onnx: no such file" in text
+    assert "at least two member models" in text
+    assert not (tmp_path / "ens.onnx").exists()
+
+
+def test_ensemble_cli_measures_and_stores_its_heading_bias(tmp_path: Path):
+    from training.export import read_metadata
+
+    out = tmp_path / "ens.onnx"
+    assert main([str(out), *map(str, MEMBERS), "--measure-bias", "4"]) == 0
+    start = ensemble_onnx(MEMBERS, tmp_path / "plain.onnx").orientation_bias_deg
+    stored = read_metadata(out).orientation_bias_deg
+    assert stored != start and abs(stored - start) < 5.0  # measured: a small residual on the members' mean
