@@ -513,4 +513,35 @@ for m in "std09 177.5M" "head 275.4M" "nomfp 284.8M" "headstd 283.0M"; do set --
 done
 $PY -m training.plots $NOM docs/img/sprint_type0_nom_curve.png
 $PY -m training.plots $HSTD docs/img/sprint_type0_headstd_curve.png
+# session 41: headstd resumed to 294.03M; the action-mean ensemble of three of its exports (training.ensemble) and a
+# weight average of the same three, against the shipped sprint on three seeds; the shipped stop behind the ensemble
+ENS=runs/ensembles/sprint_type0_headstd_ens3.onnx
+$PY -m training.ensemble $ENS $HSTD/sprint_279.6M.onnx $HSTD/sprint_283.0M.onnx $HSTD/sprint_286.9M.onnx --measure-bias 50 > /dev/null 2>&1
+$PY -m training.ensemble runs/ensembles/sprint_type0_head_headstd_ens5.onnx $HEAD/sprint_271.2M.onnx $HEAD/sprint_275.4M.onnx \
+    $HSTD/sprint_279.6M.onnx $HSTD/sprint_283.0M.onnx $HSTD/sprint_286.9M.onnx --measure-bias 50 > /dev/null 2>&1
+$PY benchmarks/gait_limits.py --models $ENS $HSTD/sprint_294.0M.onnx --out benchmarks/gait_limits_type0_session41.json > /dev/null
+for sd in 0 1 2; do
+  $BIN/agent-eval sprint --model $ENS --episodes 1000 --seed $sd --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_ens3c_headstd_placed_1000_seed$sd.json > /dev/null
+done
+for sd in 1 2; do
+  $BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --seed $sd --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_shipped_177.5M_placed_1000_seed$sd.json > /dev/null
+done
+for m in "$ENS ens3c_headstd" "models/sprint_type0.onnx shipped_177.5M"; do set -- $m
+  $BIN/agent-eval sprint --model $1 --episodes 200 --seed 1 --randomize "$RAND" $EV --out benchmarks/eval_sprint_type0_$2_placed_200_rand_seed1.json > /dev/null
+done
+$BIN/agent-eval sprint --model $ENS --episodes 200 --seed 0 --randomize "$RAND" $EV --out benchmarks/eval_sprint_type0_ens3c_headstd_placed_200_rand_seed0.json > /dev/null
+$BIN/agent-eval sprint --model $ENS --episodes 1000 --seed 0 --start keyframe $EV --out benchmarks/eval_sprint_type0_ens3c_headstd_keyframe_1000_seed0.json > /dev/null
+$BIN/agent-eval sprint --model runs/ensembles/sprint_type0_head_headstd_ens5.onnx --episodes 1000 --seed 0 --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_ens5_head_headstd_placed_1000_seed0.json > /dev/null
+fall_screen $HSTD/sprint_294.0M.onnx headstd_294.0M_placed_1000_seed0
+$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model models/stop_type0.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_ens3c_headstd_t50_7.5M.json > /dev/null
+$PY benchmarks/weight_average.py runs/soups/headstd_soup3.onnx $HSTD/sprint_279.6M.onnx $HSTD/sprint_283.0M.onnx $HSTD/sprint_286.9M.onnx
+$PY -m training.orientation_bias runs/soups/headstd_soup3.onnx --episodes 50 --write > /dev/null 2>&1
+$BIN/agent-eval sprint --model runs/soups/headstd_soup3.onnx --episodes 1000 --seed 0 --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_soup_headstd3_placed_1000_seed0.json > /dev/null
+for sd in 0 1 2; do $PY benchmarks/fall_anatomy.py benchmarks/eval_sprint_type0_ens3c_headstd_placed_1000_seed$sd.json \
+    --out benchmarks/fall_anatomy_type0_ens3c_headstd_seed$sd.json > /dev/null; done
+for sd in 1 2; do $PY benchmarks/fall_anatomy.py benchmarks/eval_sprint_type0_shipped_177.5M_placed_1000_seed$sd.json \
+    --out benchmarks/fall_anatomy_type0_shipped_177.5M_seed$sd.json > /dev/null; done
+$PY -m training.plots $HSTD docs/img/sprint_type0_headstd_curve.png
+$PY -m training.plots runs/stop_type0_forens docs/img/stop_type0_forens_curve.png
 echo done

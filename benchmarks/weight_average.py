@@ -23,7 +23,11 @@ def weight_average(members: list[Path], out: Path) -> None:
     import onnx
     from onnx import numpy_helper
 
-    models = [onnx.load(str(p)) for p in members]
+    from training.ensemble import check_compatible, load_member
+
+    loaded = [load_member(Path(p)) for p in members]  # refused like an ensemble's members
+    check_compatible([meta for _, meta in loaded], [Path(p) for p in members])
+    models = [model for model, _ in loaded]
     params = [{i.name: numpy_helper.to_array(i).astype(np.float64) for i in m.graph.initializer} for m in models]
     raw_w = [p["pi_net.0.weight"] * p["obs_inv_std"][None, :] for p in params]
     raw_b = [p["pi_net.0.bias"] - w @ p["obs_mean"] for p, w in zip(params, raw_w)]

@@ -89,9 +89,68 @@ def test_ensemble_cli_refuses_bad_files_with_their_name(tmp_path: Path, caplog):
 
 def test_ensemble_cli_measures_and_stores_its_heading_bias(tmp_path: Path):
     from training.export import read_metadata
+    from training.orientation_bias import measure_and_store
 
     out = tmp_path / "ens.onnx"
     assert main([str(out), *map(str, MEMBERS), "--measure-bias", "4"]) == 0
     start = ensemble_onnx(MEMBERS, tmp_path / "plain.onnx").orientation_bias_deg
     stored = read_metadata(out).orientation_bias_deg
-    assert stored != start and abs(stored - start) < 5.0  # measured: a small residual on the members' mean
+    m = measure_and_store(tmp_path / "plain.onnx", 4)  # the same measurement, the CLI's defaults
+    assert m is not None and m.episodes >= 4 and m.mean_deg != 0.0
+    assert stored == pytest.approx(start + m.mean_deg, abs=1e-9)
+    assert read_metadata(tmp_path / "plain.onnx").orientation_bias_deg == pytest.approx(stored, abs=1e-9)
+
+
+def _random_members(tmp_path: Path, n: int, **meta_changes) -> list[Path]:
+    """Policies whose graphs have unnamed nodes (``write_random_policy``), with the robot's metadata."""
+    import dataclasses
+
+    from agent.policy.onnx_policy import write_random_policy
+    from training.export import read_metadata
+
+    meta = dataclasses.replace(read_metadata(MEMBERS[0]), training={}, **meta_changes)
+    return [write_random_policy(tmp_path / f"r{i}.onnx", meta, seed=i) for i in range(n)]
+
+
+def test_ensemble_of_unnamed_node_graphs_loads_and_averages_three(tmp_path: Path):
+    members = _random_members(tmp_path, 3)
+    out = tmp_path / "ens.onnx"
+    ensemble_onnx(members, out)
+    obs = np.random.default_rng(1).normal(size=(16, 80)).astype(np.float32)
+    np.testing.assert_allclose(_run(out, obs), np.mean([_run(m, obs) for m in members], axis=0), atol=1e-6)
+
+
+def test_ensemble_refuses_an_ensemble_another_opset_and_its_own_member(tmp_path: Path):
+    import onnx
+
+    members = _random_members(tmp_path, 2)
+    inner = tmp_path / "inner.onnx"
+    ensemble_onnx(members, inner)
+    with pytest.raises(ModelError, match="is an ensemble itself"):
+        ensemble_onnx([inner, members[0]], tmp_path / "nested.onnx")
+    old = onnx.load(str(members[1]))
+    old.opset_import[0].version = 13
+    onnx.save(old, str(tmp_path / "opset13.onnx"))
+    with pytest.raises(ModelError, match=r"opset13.onnx: uses opsets \[\('', 13\)\]"):
+        ensemble_onnx([members[0], tmp_path / "opset13.onnx"], tmp_path / "e.onnx")
+    with pytest.raises(ModelError, match="is one of the members"):
+        ensemble_onnx(members, members[0])
+
+
+def test_ensemble_ships_the_members_zpredictor_and_refuses_differing_ones(tmp_path: Path):
+    zp = ROOT / "models" / "zpredictor_type0.json"
+    members = _random_members(tmp_path, 2, zpredictor=zp.name)
+    (tmp_path / zp.name).write_bytes(zp.read_bytes())
+    out = tmp_path / "ens" / "ens.onnx"
+    assert ensemble_onnx(members, out).zpredictor == zp.name
+    assert (out.parent / zp.name).read_bytes() == zp.read_bytes()
+    other = tmp_path / "other"
+    other.mkdir()
+    moved = other / "r1.onnx"
+    moved.write_bytes(members[1].read_bytes())
+    (other / zp.name).write_text("{}")
+    with pytest.raises(ModelError, match="z-predictor files 'zpredictor_type0.json' differ"):
+        ensemble_onnx([members[0], moved], tmp_path / "e2.onnx")
+    (other / zp.name).unlink()
+    with pytest.raises(ModelError, match="it is not there"):
+        ensemble_onnx([members[0], moved], tmp_path / "e3.onnx")

@@ -7,8 +7,9 @@ members' (each already clipped to [-1, 1], so the mean is too)::
 
 Members must be made for the same thing: the same behaviour, robot type, observation
 layout and width, joint order, indirect-control divisor, action period, physics hash and
-z-predictor (and, for stop models, the same hand-over gate); otherwise the ensemble is
-refused with the fields that differ. The orientation-bias correction starts as the mean
+z-predictor (and, for stop models, the same hand-over gate), in the default ONNX opset 17,
+none of them an ensemble itself; otherwise the ensemble is refused with the reason. A named
+z-predictor file must be the same next to every member and is copied next to the ensemble. The orientation-bias correction starts as the mean
 of the members' and should be measured on the ensemble (``--measure-bias``), since one
 correction now feeds every member. The runtime loads an ensemble like any policy.
 
@@ -32,15 +33,17 @@ import numpy as np
 
 from agent.cli_args import count
 from agent.policy.metadata import ModelError, PolicyMetadata
-from agent.policy.onnx_policy import INPUT_NAME, OUTPUT_NAME, save_policy_graph
+from agent.policy.onnx_policy import INPUT_NAME, OUTPUT_NAME, model_metadata, save_policy_graph
 
 log = logging.getLogger(__name__)
 
 # metadata fields that may differ between members; every other field must agree
 FREE_FIELDS = ("orientation_bias_deg", "training")
+OPSET = 17  # the ensemble's opset (``save_policy_graph``): members must use the same, so no node changes meaning
 
 
-def _load_member(path: Path) -> tuple["object", PolicyMetadata]:
+def load_member(path: Path) -> tuple["object", PolicyMetadata]:
+    """(onnx.ModelProto, metadata) of a member policy; raises ModelError naming the file and the reason."""
     import onnx
 
     try:
@@ -49,7 +52,12 @@ def _load_member(path: Path) -> tuple["object", PolicyMetadata]:
         raise ModelError(f"{path}: no such file") from None
     except Exception as e:  # onnx raises DecodeError & co. on a corrupt file
         raise ModelError(f"{path}: not an ONNX model ({e})") from None
-    meta = PolicyMetadata.from_props({p.key: p.value for p in model.metadata_props}, source=str(path))
+    meta = model_metadata(model, str(path))
+    opsets = {(o.domain or "", int(o.version)) for o in model.opset_import}
+    if opsets != {("", OPSET)}:
+        raise ModelError(f"{path}: uses opsets {sorted(opsets)}, an ensemble is built in the default opset {OPSET} only")
+    if "ensemble_of" in meta.training:
+        raise ModelError(f"{path}: is an ensemble itself; join its members instead (they would be weighted unevenly)")
     names_in = [i.name for i in model.graph.input]
     names_out = [o.name for o in model.graph.output]
     if names_in != [INPUT_NAME] or names_out != [OUTPUT_NAME]:
@@ -57,7 +65,8 @@ def _load_member(path: Path) -> tuple["object", PolicyMetadata]:
     return model, meta
 
 
-def _check_compatible(metas: list[PolicyMetadata], paths: list[Path]) -> None:
+def check_compatible(metas: list[PolicyMetadata], paths: list[Path]) -> None:
+    """Raise ModelError (naming the member and the fields) unless every member matches the first."""
     first = dataclasses.asdict(metas[0])
     for meta, path in zip(metas[1:], paths[1:]):
         other = dataclasses.asdict(meta)
@@ -65,6 +74,26 @@ def _check_compatible(metas: list[PolicyMetadata], paths: list[Path]) -> None:
         if differ:
             raise ModelError(f"{path}: cannot join an ensemble with {paths[0]}: "
                              + "; ".join(f"{k} {other[k]!r} != {first[k]!r}" for k in differ))
+
+
+def _ship_zpredictor(meta: PolicyMetadata, members: list[Path], out_path: Path) -> None:
+    """The runtime looks for the members' z-predictor next to the model: every member's file must
+    be the same, and it is copied next to ``out_path`` (refused if a different one is there)."""
+    import shutil
+
+    if not meta.zpredictor:
+        return
+    files = [p.parent / meta.zpredictor for p in members]
+    for f in files:
+        if not f.is_file():
+            raise ModelError(f"{f.parent}: the members name z-predictor {meta.zpredictor!r}, but it is not there")
+    if len({_sha256(f) for f in files}) > 1:
+        raise ModelError(f"the members' z-predictor files {meta.zpredictor!r} differ: {', '.join(map(str, files))}")
+    dst = out_path.parent / meta.zpredictor
+    if dst.is_file() and _sha256(dst) != _sha256(files[0]):
+        raise ModelError(f"{dst}: another z-predictor of that name is already there")
+    if not dst.is_file():
+        shutil.copyfile(files[0], dst)
 
 
 def _sha256(path: Path) -> str:
@@ -88,14 +117,18 @@ def ensemble_metadata(metas: list[PolicyMetadata], paths: list[Path], command: s
 def ensemble_onnx(members: list[Path], out_path: Path, command: str = "") -> PolicyMetadata:
     """Write the action-mean ensemble of ``members`` (ONNX policies) to ``out_path``; returns its
     metadata. Raises ModelError naming the member and the reason if one cannot be used."""
+    import onnx
     from onnx import helper, numpy_helper
 
     members = [Path(p) for p in members]
+    out_path = Path(out_path)
     if len(members) < 2:
         raise ModelError("an ensemble needs at least two member models")
-    loaded = [_load_member(p) for p in members]
+    if any(p.resolve() == out_path.resolve() for p in members):
+        raise ModelError(f"{out_path}: is one of the members; write the ensemble to another file")
+    loaded = [load_member(p) for p in members]
     metas = [meta for _, meta in loaded]
-    _check_compatible(metas, members)
+    check_compatible(metas, members)
     nodes, inits, outputs = [], [], []
     for i, (model, _) in enumerate(loaded):
         prefix = f"m{i}/"
@@ -105,9 +138,9 @@ def ensemble_onnx(members: list[Path], out_path: Path, command: str = "") -> Pol
 
         for init in model.graph.initializer:
             inits.append(numpy_helper.from_array(numpy_helper.to_array(init), rename(init.name)))
-        for node in model.graph.node:
+        for j, node in enumerate(model.graph.node):
             copy = helper.make_node(node.op_type, [rename(x) for x in node.input], [rename(x) for x in node.output],
-                                    name=prefix + node.name, domain=node.domain or None)
+                                    name=prefix + (node.name or f"node{j}"), domain=node.domain or None)
             copy.attribute.extend(node.attribute)
             nodes.append(copy)
         outputs.append(rename(OUTPUT_NAME))
@@ -117,9 +150,12 @@ def ensemble_onnx(members: list[Path], out_path: Path, command: str = "") -> Pol
     first = loaded[0][0].graph
     graph = helper.make_graph(nodes, "ensemble", list(first.input), list(first.output), inits)
     meta = ensemble_metadata(metas, members, command)
-    out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    save_policy_graph(graph, meta, out_path)
+    _ship_zpredictor(meta, members, out_path)
+    try:
+        save_policy_graph(graph, meta, out_path)
+    except onnx.checker.ValidationError as e:
+        raise ModelError(f"{out_path}: the joined graph is not a valid ONNX model ({e})") from None
     log.info("ensemble of %d %s policies -> %s", len(members), meta.behavior, out_path)
     return meta
 
@@ -140,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     command = shlex.join(["python", "-m", "training.ensemble", *(sys.argv[1:] if argv is None else argv)])
     try:
         meta = ensemble_onnx(args.members, args.out, command)
-    except ModelError as e:
+    except (ModelError, OSError) as e:
         log.error("%s", e)
         return 1
     if args.measure_bias > 0:

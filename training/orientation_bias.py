@@ -82,12 +82,15 @@ def measure_and_store(path: Path, episodes: int, num_envs: int = 16, seed: int =
     from training.envs import OnnxBatchPolicy
 
     pol = OnnxBatchPolicy(str(path))
+    if pol.metadata.get("behavior") != "sprint":
+        log.error("%s: a heading bias is measured on sprint policies, this one is %r", path, pol.metadata.get("behavior"))
+        return None
     old = float(pol.metadata.get("orientation_bias_deg", 0.0))
     m = measure(pol, int(pol.metadata.get("robot_type", 0)), episodes, num_envs, seed, orientation_bias_deg=old)
     log.info("heading deviation %.2f +- %.2f deg over %d episodes with bias %.2f (speed %.2f m/s, falls %.0f%%)",
              m.mean_deg, m.std_deg, m.episodes, old, m.mean_speed_mps, 100 * m.fall_rate)
     if m.episodes == 0:
-        log.error("%s: no sprint episode travelled far enough to measure a heading bias", path)
+        (log.error if write else log.warning)("%s: no sprint episode travelled far enough to measure a heading bias", path)
         return None
     if write:
         write_bias_to_onnx(path, old + m.mean_deg)

@@ -171,6 +171,11 @@ def store_metadata(model: "object", metadata: PolicyMetadata) -> None:
         e.key, e.value = k, v
 
 
+def model_metadata(model: "object", source: str) -> PolicyMetadata:
+    """The ``PolicyMetadata`` of an in-memory ``onnx.ModelProto``; raises ModelError naming ``source``."""
+    return PolicyMetadata.from_props({p.key: p.value for p in model.metadata_props}, source=source)  # type: ignore[attr-defined]
+
+
 def update_metadata(path: str | Path, out: str | Path | None = None, **changes: object) -> PolicyMetadata:
     """Change fields of a policy file's metadata (e.g. ``orientation_bias_deg=-3.0``) and
     save it in place or to ``out``; returns the new metadata. Raises ModelError if the
@@ -179,8 +184,7 @@ def update_metadata(path: str | Path, out: str | Path | None = None, **changes: 
 
     path = Path(path)
     model = onnx.load(str(path))
-    meta = PolicyMetadata.from_props({p.key: p.value for p in model.metadata_props}, source=str(path))
-    meta = dataclasses.replace(meta, **changes)
+    meta = dataclasses.replace(model_metadata(model, str(path)), **changes)
     store_metadata(model, meta)
     onnx.save(model, str(out or path))
     return meta
