@@ -544,4 +544,10 @@ for sd in 1 2; do $PY benchmarks/fall_anatomy.py benchmarks/eval_sprint_type0_sh
     --out benchmarks/fall_anatomy_type0_shipped_177.5M_seed$sd.json > /dev/null; done
 $PY -m training.plots $HSTD docs/img/sprint_type0_headstd_curve.png
 $PY -m training.plots runs/stop_type0_forens docs/img/stop_type0_forens_curve.png
+for m in 1.3M 2.8M; do for sd in 7 0; do
+  $BIN/agent-eval stop --sprint-model $ENS --stop-model runs/stop_type0_forens/stop_$m.onnx --extents 4.0 --episodes-per-extent 100 \
+      --seed $sd $EV --out benchmarks/eval_stop_type0_forens_${m}_vs_ens3_top_seed$sd.json > /dev/null
+done; done
+$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model runs/stop_type0_forens/stop_2.8M.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_2.8M.json > /dev/null
 echo done
