@@ -544,7 +544,7 @@ for sd in 1 2; do $PY benchmarks/fall_anatomy.py benchmarks/eval_sprint_type0_sh
     --out benchmarks/fall_anatomy_type0_shipped_177.5M_seed$sd.json > /dev/null; done
 $PY -m training.plots $HSTD docs/img/sprint_type0_headstd_curve.png
 $PY -m training.plots runs/stop_type0_forens docs/img/stop_type0_forens_curve.png
-for m in 1.3M 2.8M; do for sd in 7 0; do
+for m in 1.3M 2.8M 4.3M; do for sd in 7 0; do
   $BIN/agent-eval stop --sprint-model $ENS --stop-model runs/stop_type0_forens/stop_$m.onnx --extents 4.0 --episodes-per-extent 100 \
       --seed $sd $EV --out benchmarks/eval_stop_type0_forens_${m}_vs_ens3_top_seed$sd.json > /dev/null
 done; done
