@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ort = pytest.importorskip("onnxruntime")
+pytest.importorskip("onnxruntime")
 pytest.importorskip("onnx")
 
 from agent.policy.metadata import ModelError  # noqa: E402
@@ -22,8 +22,9 @@ MEMBERS = [ROOT / "runs/sprint_type0_headstd/sprint_279.6M.onnx", ROOT / "runs/s
 
 
 def _run(path: Path, obs: np.ndarray) -> np.ndarray:
-    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    return sess.run(["action"], {"obs": obs})[0]
+    from training.envs import OnnxBatchPolicy
+
+    return OnnxBatchPolicy(str(path))(obs)
 
 
 def _real_observations() -> np.ndarray:

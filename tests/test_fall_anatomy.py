@@ -37,6 +37,7 @@ def test_head_275m_falls_forward_after_the_right_foot_deviates(benchmark_module)
         tight = {n for n, *_ in fa.first_deviations(f, ft["envelope"], ft["signal_names"], 8.0)}
         assert tight <= loose and loose
 
+
 def test_a_result_without_traces_is_refused(benchmark_module, tmp_path, monkeypatch, capsys) -> None:
     fa = benchmark_module("fall_anatomy")
     p = tmp_path / "plain.json"

@@ -9,9 +9,10 @@ Members must be made for the same thing: the same behaviour, robot type, observa
 layout and width, joint order, indirect-control divisor, action period, physics hash and
 z-predictor (and, for stop models, the same hand-over gate), in the default ONNX opset 17,
 none of them an ensemble itself; otherwise the ensemble is refused with the reason. A named
-z-predictor file must be the same next to every member and is copied next to the ensemble. The orientation-bias correction starts as the mean
-of the members' and should be measured on the ensemble (``--measure-bias``), since one
-correction now feeds every member. The runtime loads an ensemble like any policy.
+z-predictor file must be the same next to every member and is copied next to the ensemble.
+The orientation-bias correction starts as the mean of the members' and should be measured
+on the ensemble (``--measure-bias``), since one correction now feeds every member. The
+runtime loads an ensemble like any policy.
 
 Members from one training run (exports a few million steps apart) are what this is for:
 averaging their actions evens out the step-to-step differences that each one's rare falls
@@ -87,10 +88,11 @@ def _ship_zpredictor(meta: PolicyMetadata, members: list[Path], out_path: Path) 
     for f in files:
         if not f.is_file():
             raise ModelError(f"{f.parent}: the members name z-predictor {meta.zpredictor!r}, but it is not there")
-    if len({_sha256(f) for f in files}) > 1:
+    digest = {_sha256(f) for f in files}
+    if len(digest) > 1:
         raise ModelError(f"the members' z-predictor files {meta.zpredictor!r} differ: {', '.join(map(str, files))}")
     dst = out_path.parent / meta.zpredictor
-    if dst.is_file() and _sha256(dst) != _sha256(files[0]):
+    if dst.is_file() and _sha256(dst) not in digest:
         raise ModelError(f"{dst}: another z-predictor of that name is already there")
     if not dst.is_file():
         shutil.copyfile(files[0], dst)
