@@ -75,6 +75,9 @@ def add_player_options(p: argparse.ArgumentParser) -> None:
                    help="policy steps (60 ms) a due stop waits at most for the gate (default: the stop model's, else 4)")
     p.add_argument("--seconds", type=seconds_or_zero, default=10.0, help="run length in simulation seconds (0: until GameOver)")
     p.add_argument("--models-dir", type=Path, default=None, help="policy folder (default models/)")
+    p.add_argument("--sim-seed", type=count, default=0,
+                   help="seed of the embedded simulator (vision noise, calibration offset, beam noise; default 0); "
+                        "not used with --host")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--log-level", default="WARNING", help="DEBUG, INFO, WARNING, ERROR")
 
@@ -119,7 +122,9 @@ def run_player(args: argparse.Namespace) -> dict[str, Any]:
 
     embedded = args.host is None
     sync = embedded if args.sync is None else args.sync
-    server = start_embedded_server(sync=sync) if embedded else None
+    if not embedded and args.sim_seed:
+        log.warning("--sim-seed %d is not used with --host (the server there has its own)", args.sim_seed)
+    server = start_embedded_server(sync=sync, seed=args.sim_seed) if embedded else None
     try:
         host = "127.0.0.1" if embedded else args.host
         port = server.agent_port if embedded else args.port

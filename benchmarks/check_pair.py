@@ -9,10 +9,13 @@ gate the stop model records,
 * at most 2/100 falls stopping from top speed (4.0 s of sprint) with seed 7, and with seed 0;
 * at most 7/240 over the paper's sweep (0.42-1.80 s, 10 per extent, seed 0);
 * the demos stand: ``agent --behavior sprint --seconds 20`` and ``--target -4 0`` end with
-  0 falls (``--demos`` runs of each: the embedded server, like the real one, idles at 50 Hz
-  until the agent connects, so the vision phase and the result differ from run to run).
-  Ten runs of each since session 16 (three before): the 103.10M type-0 sprint with its
-  fine-tuned stop stood in 3 of 3 target demos in session 15 and fell in 5 of 20 in session 16.
+  0 falls (``--demos`` runs of each). Ten runs of each since session 16 (three before): the
+  103.10M type-0 sprint with its fine-tuned stop stood in 3 of 3 target demos in session 15
+  and fell in 5 of 20 in session 16. Until session 42 every run used the embedded simulator's
+  seed 0 and the runs differed only by when the agent connected (the vision phase), which
+  often gave one case ten times (all ten end points equal); since session 42 run ``i`` uses
+  ``--sim-seed i`` (its own vision noise, calibration offset and beam noise), so the ten are
+  ten cases and a rerun repeats them.
 
 The sprint's own figures (``agent-eval sprint``, 28 m runs + magma runs) are measured and
 reported beside them (``--sprint-episodes``; 0 skips them).
@@ -46,27 +49,29 @@ def _span(rows: list[dict[str, Any]], key: str) -> list[float | None]:
     return [min(vals), max(vals)] if vals else [None, None]
 
 
-def _demo(models: Path, robot_type: int, extra: list[str]) -> dict[str, Any]:
-    """One ``agent --behavior sprint`` run on the embedded simulator with the pair in ``models``."""
+def _demo(models: Path, robot_type: int, extra: list[str], sim_seed: int) -> dict[str, Any]:
+    """One ``agent --behavior sprint`` run on the embedded simulator (seed ``sim_seed``) with the pair in ``models``."""
     agent = Path(sys.executable).with_name("agent")
     out = subprocess.run([str(agent), "--behavior", "sprint", "--robot-type", str(robot_type), "--models-dir", str(models),
-                          "--json", *extra],
+                          "--sim-seed", str(sim_seed), "--json", *extra],
                          capture_output=True, text=True, check=True)
     s = json.loads(out.stdout.strip().splitlines()[-1])
-    return {k: s[k] for k in ("falls", "distance_m", "avg_speed_mps", "end_xy_m", "behaviors_run")}
+    return {"sim_seed": sim_seed, **{k: s[k] for k in ("falls", "distance_m", "avg_speed_mps", "end_xy_m", "behaviors_run")}}
 
 
 def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, demos: int = 10,
-               workers: int = 2) -> dict[str, Any]:
-    """Every check of the rule, each with its falls, limit and verdict; ``passed`` for all of them."""
-    result: dict[str, Any] = {"sprint_model": sprint_model, "stop_model": stop_model, "checks": {}}
+               workers: int = 2, stop_checks: bool = True) -> dict[str, Any]:
+    """Every check of the rule, each with its falls, limit and verdict; ``passed`` for all of them
+    (``stop_checks=False``: the demos only, a quick look that is not the rule's verdict)."""
+    result: dict[str, Any] = {"sprint_model": sprint_model, "stop_model": stop_model, "checks": {},
+                              "stop_checks": stop_checks}
     if sprint_episodes:
         sp = evaluate_sprint(sprint_model, sprint_episodes, workers=workers, progress=False)
         result["sprint"] = {k: sp[k] for k in ("episodes", "falls", "finished", "magma_episodes", "magma_falls",
                                                "magma_speed_mps", "magma_speed_sd_mps", "speed_28m_mps",
                                                "heading_dev_mean_deg", "heading_dev_sd_deg", "flight_fraction",
                                                "orientation_bias_deg")}
-    for name, extents, per, seed, limit in STOP_CHECKS:
+    for name, extents, per, seed, limit in STOP_CHECKS if stop_checks else ():
         r = evaluate_stop(sprint_model, stop_model, parse_extents(extents), per, workers=workers, seed=seed, progress=False)
         rows = [e for e in r["extents"] if e["stop_distance_m"] is not None]
         result["checks"][name] = {
@@ -81,7 +86,7 @@ def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, 
         shutil.copy(sprint_model, models / f"sprint_type{t}.onnx")
         shutil.copy(stop_model, models / f"stop_type{t}.onnx")
         for name, extra in DEMOS:
-            runs = [_demo(models, t, extra) for _ in range(demos)]
+            runs = [_demo(models, t, extra, i) for i in range(demos)]
             result["checks"][f"demo_{name}"] = {"falls": sum(r["falls"] for r in runs), "episodes": len(runs), "limit": 0,
                                                 "passed": all(r["falls"] == 0 and r["behaviors_run"][-1] == "stand" for r in runs),
                                                 "runs": runs}
@@ -96,9 +101,11 @@ def main() -> int:
     ap.add_argument("--sprint-episodes", type=int, default=1000)
     ap.add_argument("--demos", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--demos-only", action="store_true", help="skip the stop evaluations (not the rule's verdict)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    res = json_safe(check_pair(args.sprint_model, args.stop_model, args.sprint_episodes, args.demos, args.workers))
+    res = json_safe(check_pair(args.sprint_model, args.stop_model, args.sprint_episodes, args.demos, args.workers,
+                                stop_checks=not args.demos_only))
     if args.out:
         args.out.write_text(json.dumps(res, indent=1) + "\n")
     for name, c in res["checks"].items():
@@ -107,7 +114,8 @@ def main() -> int:
         s = res["sprint"]
         print(f"{'sprint':>20}: {s['falls']}/{s['episodes']} falls, magma {s['magma_speed_mps']:.3f} m/s "
               f"({s['magma_falls']}/{s['magma_episodes']} falls), 28 m {s['speed_28m_mps']:.3f} m/s")
-    print("PASS" if res["passed"] else "FAIL")
+    verdict = "PASS" if res["passed"] else "FAIL"
+    print(verdict if not args.demos_only else f"{verdict} (demos only: not the rule's verdict)")
     return 0 if res["passed"] else 1
 
 

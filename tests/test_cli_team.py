@@ -97,6 +97,26 @@ def test_embedded_run_prints_a_summary():
     assert s["behaviors_run"][:2] == ["beam", "stand"] and "sprint_pose" in s["behaviors_run"]
 
 
+def test_sim_seed_changes_the_embedded_simulators_noise():
+    """``--sim-seed`` seeds the embedded simulator: another seed, another calibration offset and
+    vision noise, so the world model's start estimate moves (check_pair's demos use seeds 0-9)."""
+    pytest.importorskip("mujoco")
+    starts = []
+    for seed in ("0", "5"):
+        proc = subprocess.run([sys.executable, "-m", "agent.cli", "--behavior", "sprint", "--seconds", "2",
+                               "--sim-seed", seed, "--json"], capture_output=True, text=True, timeout=120, cwd=REPO)
+        assert proc.returncode == 0, proc.stderr
+        starts.append(json.loads(proc.stdout.strip().splitlines()[-1])["start_xy_m"])
+    assert starts[0] is not None and starts[1] is not None
+    assert abs(starts[0][0] - starts[1][0]) + abs(starts[0][1] - starts[1][1]) > 0.01, starts  # 0.05 m here
+
+
+def test_sim_seed_must_be_a_count():
+    with pytest.raises(SystemExit) as e:
+        main(["--sim-seed", "-1"])
+    assert e.value.code == 2
+
+
 def test_sprint_stop_alias_runs_sprint_towards_the_target(tmp_path):
     """``--behavior sprint-stop --target X Y`` is the paper's a -> b: the sprint behaviour
     (with random-weight models here, so it falls) that hands over to stop near the target."""
