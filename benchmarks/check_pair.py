@@ -15,7 +15,8 @@ gate the stop model records,
   seed 0 and the runs differed only by when the agent connected (the vision phase), which
   often gave one case ten times (all ten end points equal); since session 42 run ``i`` uses
   ``--sim-seed i`` (its own vision noise, calibration offset and beam noise), so the ten are
-  ten cases and a rerun repeats them.
+  ten cases. The vision phase still depends on when the agent connects (the embedded server,
+  like the real one, idles at 50 Hz until then), so a rerun is not the same ten runs.
 
 The sprint's own figures (``agent-eval sprint``, 28 m runs + magma runs) are measured and
 reported beside them (``--sprint-episodes``; 0 skips them).
