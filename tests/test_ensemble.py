@@ -102,6 +102,20 @@ def test_ensemble_cli_measures_and_stores_its_heading_bias(tmp_path: Path):
     assert read_metadata(tmp_path / "plain.onnx").orientation_bias_deg == pytest.approx(stored, abs=1e-9)
 
 
+def test_orientation_bias_cli_refuses_a_stop_model_with_or_without_write(caplog):
+    """A stop policy has no heading bias to measure: exit 1 and the reason, whether or not
+    ``--write`` was asked for (without it the CLI used to exit 0)."""
+    from training.orientation_bias import main as bias_main
+
+    stop = ROOT / "models" / "stop_type0.onnx"
+    before = stop.read_bytes()
+    with caplog.at_level(logging.ERROR):
+        assert bias_main([str(stop), "--episodes", "2"]) == 1
+        assert bias_main([str(stop), "--episodes", "2", "--write"]) == 1
+    assert "measured on sprint policies, this one is 'stop'" in caplog.text
+    assert stop.read_bytes() == before
+
+
 def _random_members(tmp_path: Path, n: int, **meta_changes) -> list[Path]:
     """Policies whose graphs have unnamed nodes (``write_random_policy``), with the robot's metadata."""
     import dataclasses

@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     m = measure_and_store(args.model, args.episodes, args.envs, args.seed, write=args.write)
-    return 0 if m is not None or not args.write else 1
+    return 0 if m is not None else 1  # nothing measured (not a sprint, no long enough run): an error either way
 
 
 if __name__ == "__main__":
