@@ -8,6 +8,11 @@ gate the stop model records,
 
 * at most 2/100 falls stopping from top speed (4.0 s of sprint) with seed 7, and with seed 0;
 * at most 7/240 over the paper's sweep (0.42-1.80 s, 10 per extent, seed 0);
+* (since session 42) at most 2/100 falls after the hand-over stopping from 13.5 s of sprint
+  (seed 0), near the far goal, where the 20-s demo stops: the ensemble sprint's stops fell
+  there 2-4/100 in the batched evaluation and 3/30 in seeded demos while falling 1/100
+  from 4.0 s; the shipped pair 1/100 (and one sprint fall before the hand-over, which is the
+  sprint's business, not this check's);
 * the demos stand: ``agent --behavior sprint --seconds 20`` and ``--target -4 0`` end with
   0 falls (``--demos`` runs of each). Ten runs of each since session 16 (three before): the
   103.10M type-0 sprint with its fine-tuned stop stood in 3 of 3 target demos in session 15
@@ -36,10 +41,11 @@ from typing import Any
 from evaluation.evaluate import evaluate_sprint, evaluate_stop, json_safe, parse_extents
 from evaluation.policy import load_batch_policy
 
-STOP_CHECKS = (  # name, extents, episodes per extent, seed, most falls allowed
-    ("top_seed7", "4.0", 100, 7, 2),
-    ("top_seed0", "4.0", 100, 0, 2),
-    ("sweep_seed0", "0.42:1.80:0.06", 10, 0, 7),
+STOP_CHECKS = (  # name, extents, episodes per extent, seed, most falls allowed, count the sprint's falls too
+    ("top_seed7", "4.0", 100, 7, 2, True),
+    ("top_seed0", "4.0", 100, 0, 2, True),
+    ("sweep_seed0", "0.42:1.80:0.06", 10, 0, 7, True),
+    ("field_end_seed0", "13.5", 100, 0, 2, False),
 )
 DEMOS = (("sprint_20s", ["--seconds", "20"]), ("target_-4_0", ["--target", "-4", "0", "--seconds", "20"]))
 
@@ -72,11 +78,12 @@ def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, 
                                                "magma_speed_mps", "magma_speed_sd_mps", "speed_28m_mps",
                                                "heading_dev_mean_deg", "heading_dev_sd_deg", "flight_fraction",
                                                "orientation_bias_deg")}
-    for name, extents, per, seed, limit in STOP_CHECKS if stop_checks else ():
+    for name, extents, per, seed, limit, with_sprint in STOP_CHECKS if stop_checks else ():
         r = evaluate_stop(sprint_model, stop_model, parse_extents(extents), per, workers=workers, seed=seed, progress=False)
         rows = [e for e in r["extents"] if e["stop_distance_m"] is not None]
+        falls = r["falls"] if with_sprint else r["falls"] - r.get("sprint_falls", 0)
         result["checks"][name] = {
-            "falls": r["falls"], "episodes": r["episodes"], "limit": limit, "passed": r["falls"] <= limit,
+            "falls": falls, "episodes": r["episodes"], "limit": limit, "passed": falls <= limit,
             "sprint_falls": r.get("sprint_falls", 0), "gate": r.get("gate"),
             "max_speed_mps": _span(rows, "max_speed_mps")[1],
             "stop_distance_m": _span(rows, "stop_distance_m"), "rotation_deg": _span(rows, "rotation_deg")}
