@@ -524,16 +524,16 @@ for sd in 0 1 2; do
   $BIN/agent-eval sprint --model $ENS --episodes 1000 --seed $sd --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_ens3c_headstd_placed_1000_seed$sd.json > /dev/null
 done
 for sd in 1 2; do
-  $BIN/agent-eval sprint --model models/sprint_type0.onnx --episodes 1000 --seed $sd --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_shipped_177.5M_placed_1000_seed$sd.json > /dev/null
+  $BIN/agent-eval sprint --model runs/sprint_type0_std09/sprint_177.5M.onnx --episodes 1000 --seed $sd --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_shipped_177.5M_placed_1000_seed$sd.json > /dev/null
 done
-for m in "$ENS ens3c_headstd" "models/sprint_type0.onnx shipped_177.5M"; do set -- $m
+for m in "$ENS ens3c_headstd" "runs/sprint_type0_std09/sprint_177.5M.onnx shipped_177.5M"; do set -- $m
   $BIN/agent-eval sprint --model $1 --episodes 200 --seed 1 --randomize "$RAND" $EV --out benchmarks/eval_sprint_type0_$2_placed_200_rand_seed1.json > /dev/null
 done
 $BIN/agent-eval sprint --model $ENS --episodes 200 --seed 0 --randomize "$RAND" $EV --out benchmarks/eval_sprint_type0_ens3c_headstd_placed_200_rand_seed0.json > /dev/null
 $BIN/agent-eval sprint --model $ENS --episodes 1000 --seed 0 --start keyframe $EV --out benchmarks/eval_sprint_type0_ens3c_headstd_keyframe_1000_seed0.json > /dev/null
 $BIN/agent-eval sprint --model runs/ensembles/sprint_type0_head_headstd_ens5.onnx --episodes 1000 --seed 0 --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_ens5_head_headstd_placed_1000_seed0.json > /dev/null
 fall_screen $HSTD/sprint_294.0M.onnx headstd_294.0M_placed_1000_seed0
-$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model models/stop_type0.onnx --sprint-episodes 0 \
+$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model runs/stop_type0_t50/stop_7.5M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_ens3c_headstd_t50_7.5M.json > /dev/null
 $PY benchmarks/weight_average.py runs/soups/headstd_soup3.onnx $HSTD/sprint_279.6M.onnx $HSTD/sprint_283.0M.onnx $HSTD/sprint_286.9M.onnx
 $PY -m training.orientation_bias runs/soups/headstd_soup3.onnx --episodes 50 --write > /dev/null 2>&1
@@ -550,4 +550,41 @@ for m in 1.3M 2.8M 4.3M; do for sd in 7 0; do
 done; done
 $PY benchmarks/check_pair.py --sprint-model $ENS --stop-model runs/stop_type0_forens/stop_2.8M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_ens3c_headstd_forens_2.8M.json > /dev/null
+# session 42: the shipped stop re-tuned against the ensemble (forens 4.31M) checked; stops from 12 and 13.5 s of sprint
+# (the 20-s demo's field-end stop); forens_t100 probed (top speed seeds 7 and 0, 13.5 s); the pair shipped since (models/)
+# and the pair before with seeded demos
+F43=runs/stop_type0_forens/stop_4.3M.onnx; T100=runs/stop_type0_forens_t100
+$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $F43 --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_4.3M.json > /dev/null || true
+$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $F43 --sprint-episodes 0 --demos-only \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_4.3M_seeded_demos.json > /dev/null || true
+$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_std09/sprint_177.5M.onnx --stop-model runs/stop_type0_t50/stop_7.5M.onnx \
+    --sprint-episodes 0 --demos-only --out benchmarks/check_pair_type0_shipped_seeded_demos.json > /dev/null
+for x in 12 13.5; do
+  $BIN/agent-eval stop --sprint-model $ENS --stop-model $F43 --extents $x --episodes-per-extent 100 --seed 0 $EV \
+      --out benchmarks/eval_stop_type0_forens_4.3M_vs_ens3_${x}s_seed0.json > /dev/null
+done
+$BIN/agent-eval stop --sprint-model runs/sprint_type0_std09/sprint_177.5M.onnx --stop-model runs/stop_type0_t50/stop_7.5M.onnx \
+    --extents 13.5 --episodes-per-extent 100 --seed 0 $EV --out benchmarks/eval_stop_type0_shipped_13.5s_seed0.json > /dev/null
+for m in 2.1M 2.9M 4.0M 4.2M 5.0M 6.1M; do
+  for sd in 7 0; do
+    $BIN/agent-eval stop --sprint-model $ENS --stop-model $T100/stop_$m.onnx --extents 4.0 --episodes-per-extent 100 --seed $sd $EV \
+        --out benchmarks/eval_stop_type0_forens_t100_${m}_vs_ens3_top_seed$sd.json > /dev/null
+  done
+  $BIN/agent-eval stop --sprint-model $ENS --stop-model $T100/stop_$m.onnx --extents 13.5 --episodes-per-extent 100 --seed 0 $EV \
+      --out benchmarks/eval_stop_type0_forens_t100_${m}_vs_ens3_13.5s_seed0.json > /dev/null
+done
+$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $T100/stop_4.0M.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_t100_4.0M.json > /dev/null || true
+$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $T100/stop_4.0M.onnx --sprint-episodes 0 --demos-only \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_t100_4.0M_seeded_demos.json > /dev/null || true
+$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $T100/stop_6.1M.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_t100_6.1M.json > /dev/null
+$PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --sprint-episodes 0 \
+    --demos-only --out benchmarks/check_pair_shipped_demos_round2.json > /dev/null
+$BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
+    --episodes-per-extent 500 --seed 1 $EV --out benchmarks/eval_stop_type0_top_seed1_500.json > /dev/null
+$BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
+    --episodes-per-extent 100 --seed 7 $EV --out benchmarks/eval_stop_type0_top_seed7.json > /dev/null
+$PY -m training.plots $T100 docs/img/stop_type0_forens_t100_curve.png
 echo done
