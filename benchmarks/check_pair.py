@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/check_pair.py --sprint-model S.onnx --stop-model P.onnx \
         [--sprint-episodes 1000] [--demos 10] --out benchmarks/check_pair_X.json
 
-The rule (fixed in session 8, before any of these pairs was measured): with the hand-over
+The rule (fixed in session 8, before any of these pairs was measured; the field-end check was
+added in session 42, after the pairs it was first run on had been measured): with the hand-over
 gate the stop model records,
 
 * at most 2/100 falls stopping from top speed (4.0 s of sprint) with seed 7, and with seed 0;
@@ -11,8 +12,10 @@ gate the stop model records,
 * (since session 42) at most 2/100 falls after the hand-over stopping from 13.5 s of sprint
   (seed 0), near the far goal, where the 20-s demo stops: the ensemble sprint's stops fell
   there 2-4/100 in the batched evaluation and 3/30 in seeded demos while falling 1/100
-  from 4.0 s; the shipped pair 1/100 (and one sprint fall before the hand-over, which is the
-  sprint's business, not this check's);
+  from 4.0 s; the pair shipped until then (177.50M sprint + ``runs/stop_type0_t50`` 7.51M stop)
+  1/100 (and one sprint fall before the hand-over, which is the sprint's business, not this
+  check's: its ``episodes`` are the hand-overs, ``sprint_falls`` the runs that fell before one).
+  Pairs checked before session 42 (types 1-4's shipped ones among them) never ran it;
 * the demos stand: ``agent --behavior sprint --seconds 20`` and ``--target -4 0`` end with
   0 falls (``--demos`` runs of each). Ten runs of each since session 16 (three before): the
   103.10M type-0 sprint with its fine-tuned stop stood in 3 of 3 target demos in session 15
@@ -21,7 +24,8 @@ gate the stop model records,
   often gave one case ten times (all ten end points equal); since session 42 run ``i`` uses
   ``--sim-seed i`` (its own vision noise, calibration offset and beam noise), so the ten are
   ten cases. The vision phase still depends on when the agent connects (the embedded server,
-  like the real one, idles at 50 Hz until then), so a rerun is not the same ten runs.
+  like the real one, idles at 50 Hz until then), so a rerun is not the same ten runs. Demo 0
+  runs on seed 0, the default of ``agent --behavior sprint``.
 
 The sprint's own figures (``agent-eval sprint``, 28 m runs + magma runs) are measured and
 reported beside them (``--sprint-episodes``; 0 skips them).
@@ -38,6 +42,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from agent.cli_args import count, positive_int
 from evaluation.evaluate import evaluate_sprint, evaluate_stop, json_safe, parse_extents
 from evaluation.policy import load_batch_policy
 
@@ -81,10 +86,12 @@ def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, 
     for name, extents, per, seed, limit, with_sprint in STOP_CHECKS if stop_checks else ():
         r = evaluate_stop(sprint_model, stop_model, parse_extents(extents), per, workers=workers, seed=seed, progress=False)
         rows = [e for e in r["extents"] if e["stop_distance_m"] is not None]
-        falls = r["falls"] if with_sprint else r["falls"] - r.get("sprint_falls", 0)
+        sprint_falls = r.get("sprint_falls", 0)
+        falls = r["falls"] if with_sprint else r["falls"] - sprint_falls
         result["checks"][name] = {
-            "falls": falls, "episodes": r["episodes"], "limit": limit, "passed": falls <= limit,
-            "sprint_falls": r.get("sprint_falls", 0), "gate": r.get("gate"),
+            "falls": falls, "episodes": r["episodes"] if with_sprint else r["episodes"] - sprint_falls,
+            "limit": limit, "passed": falls <= limit,
+            "sprint_falls": sprint_falls, "gate": r.get("gate"),
             "max_speed_mps": _span(rows, "max_speed_mps")[1],
             "stop_distance_m": _span(rows, "stop_distance_m"), "rotation_deg": _span(rows, "rotation_deg")}
     t = load_batch_policy(sprint_model, "sprint").metadata.robot_type
@@ -102,18 +109,21 @@ def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, 
     return result
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sprint-model", required=True)
     ap.add_argument("--stop-model", required=True)
-    ap.add_argument("--sprint-episodes", type=int, default=1000)
-    ap.add_argument("--demos", type=int, default=10)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--demos-only", action="store_true", help="skip the stop evaluations (not the rule's verdict)")
+    ap.add_argument("--sprint-episodes", type=count, default=1000, help="the sprint's own figures (0: skip them)")
+    ap.add_argument("--demos", type=count, default=10, help="runs of each demo, run i on simulator seed i")
+    ap.add_argument("--workers", type=positive_int, default=2)
+    ap.add_argument("--demos-only", action="store_true",
+                    help="the demos only: no stop evaluations, no sprint figures (not the rule's verdict)")
     ap.add_argument("--out", type=Path, default=None)
-    args = ap.parse_args()
-    res = json_safe(check_pair(args.sprint_model, args.stop_model, args.sprint_episodes, args.demos, args.workers,
-                                stop_checks=not args.demos_only))
+    args = ap.parse_args(argv)
+    if args.demos_only and args.demos == 0:
+        ap.error("--demos-only with --demos 0 checks nothing")
+    res = json_safe(check_pair(args.sprint_model, args.stop_model, 0 if args.demos_only else args.sprint_episodes,
+                               args.demos, args.workers, stop_checks=not args.demos_only))
     if args.out:
         args.out.write_text(json.dumps(res, indent=1) + "\n")
     for name, c in res["checks"].items():

@@ -5,6 +5,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 BIN=$(dirname "$PY")
+# check_pair.py exits 1 when a pair fails the rule; its JSON holds the verdict either way, and the demos vary with
+# the vision phase, so a failing pair does not stop this script
+pair_check() { $PY benchmarks/check_pair.py "$@" || true; }
 $PY benchmarks/run_replay_all.py                                   # fidelity vs the real server
 $PY benchmarks/bench_heading.py                                    # world-model heading vs myorien
 $PY benchmarks/bench_parser.py > benchmarks/parser_results.txt     # parse/encode speed
@@ -75,15 +78,15 @@ $PY benchmarks/stop_alternatives.py chain --slow models/sprint_type0.onnx --stop
     --slow-steps 0 8 16 --extents 4.0 --out benchmarks/stop_chain.json  # fast sprint -> slow sprint -> stop
 $PY benchmarks/stop_alternatives.py ensemble runs/stop_type0_v3/stop_{42.9M,44.5M,45.7M,46.7M,47.5M}_for_90.5M_sprint.onnx \
     --out benchmarks/stop_ensemble_v3_5.json  # against stop_ensemble_v3_47.5M_alone.json
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
+pair_check --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_shipped.json          # the shipping rule, type 0
 # the pairs types 1-3 shipped in sessions 14-15, named by their run exports (models/ has newer stops since)
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type1_from0/sprint_5.4M.onnx \
+pair_check --sprint-model runs/sprint_type1_from0/sprint_5.4M.onnx \
     --stop-model runs/stop_type1_from0_v2/stop_3.3M_for_5.4M_sprint.onnx \
-    --out benchmarks/check_pair_type1_s14.json || true                               # type 1 (misses seed 7)
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type2_from0_v2/sprint_3.4M.onnx \
+    --out benchmarks/check_pair_type1_s14.json                               # type 1 (misses seed 7)
+pair_check --sprint-model runs/sprint_type2_from0_v2/sprint_3.4M.onnx \
     --stop-model runs/stop_type2_from0_v3/stop_2.2M.onnx --out benchmarks/check_pair_type2_s15.json  # type 2
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type3_from0/sprint_18.5M.onnx \
+pair_check --sprint-model runs/sprint_type3_from0/sprint_18.5M.onnx \
     --stop-model runs/stop_type3_from0_v2/stop_1.3M.onnx --out benchmarks/check_pair_type3_s15.json  # type 3
 $BIN/agent-eval sprint --model runs/sprint_type0_more/sprint_97.9M.onnx --episodes 1000 --workers 2 \
     --out benchmarks/eval_sprint_type0_more_97.9M.json --no-progress > /dev/null     # the unshipped continuation
@@ -102,15 +105,15 @@ $BIN/agent-eval sprint --model runs/sprint_type3_from0/sprint_18.5M.onnx --episo
     --out benchmarks/eval_sprint_type3_from0_18.5M.json > /dev/null
 $BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_2.5M.onnx --episodes 200 $EV \
     --out benchmarks/eval_sprint_type4_from0_v2_2.5M.json > /dev/null
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model models/stop_type0.onnx \
-    --sprint-episodes 0 --out benchmarks/check_pair_type0_103.1M_shipped_stop.json || true  # the old stop fails behind it
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx \
+pair_check --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model models/stop_type0.onnx \
+    --sprint-episodes 0 --out benchmarks/check_pair_type0_103.1M_shipped_stop.json  # the old stop fails behind it
+pair_check --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx \
     --stop-model runs/stop_type0_for103/stop_1.8M.onnx --sprint-episodes 0 --out benchmarks/check_pair_type0_s15.json
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx \
+pair_check --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx \
     --stop-model runs/stop_type0_for103/stop_1.8M.onnx --sprint-episodes 0 --out benchmarks/check_pair_type0_s16.json  # shipped in session 16
 $PY -m training.plots runs/sprint_type0_more docs/img/sprint_type0_more_curve.png
 $PY -m training.plots runs/stop_type0_for103 docs/img/stop_type0_for103_curve.png
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type4_from0_v2/sprint_8.4M.onnx \
+pair_check --sprint-model runs/sprint_type4_from0_v2/sprint_8.4M.onnx \
     --stop-model runs/stop_type4_from0_v2/stop_2.1M.onnx --out benchmarks/check_pair_type4_s16.json  # type 4
 $BIN/agent-eval sprint --model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --episodes 200 --workers 2 \
     --out benchmarks/eval_sprint_type4_from0_v2_8.4M.json --no-progress > /dev/null
@@ -136,17 +139,17 @@ $BIN/agent-eval sprint --model $S111 --episodes 200 $EV --out benchmarks/eval_sp
 $BIN/agent-eval sprint --model $S111 --episodes 1000 $EV --out benchmarks/eval_sprint_type0_more_111.9M_1000.json > /dev/null
 $BIN/agent-eval sprint --model $S111 --episodes 1000 --seed 1 $EV --out benchmarks/eval_sprint_type0_more_111.9M_1000_seed1.json > /dev/null
 $PY benchmarks/bench_randomization.py --model $S111 --episodes 50 --out benchmarks/randomization_type0_more_111.9M.json > /dev/null
-$PY benchmarks/check_pair.py --sprint-model $S111 --stop-model models/stop_type0.onnx --sprint-episodes 0 \
+pair_check --sprint-model $S111 --stop-model models/stop_type0.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_111.9M_shipped_stop.json
 for x in "3.4M 103.1M" "4.4M 103.1M" "5.7M 111.9M" "6.9M 103.1M"; do  # travel-penalty stop screens
   set -- $x
-  $PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_$2.onnx --stop-model runs/stop_type0_travel/stop_$1.onnx \
-      --sprint-episodes 0 --out benchmarks/check_pair_type0_travel_$1_vs_$2.json || true
+  pair_check --sprint-model runs/sprint_type0_more/sprint_$2.onnx --stop-model runs/stop_type0_travel/stop_$1.onnx \
+      --sprint-episodes 0 --out benchmarks/check_pair_type0_travel_$1_vs_$2.json
 done
-$PY benchmarks/check_pair.py --sprint-model $S103 --stop-model runs/stop_type0_travel/stop_8.2M.onnx --sprint-episodes 0 \
+pair_check --sprint-model $S103 --stop-model runs/stop_type0_travel/stop_8.2M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_s17.json                                       # shipped in session 17
-$PY benchmarks/check_pair.py --sprint-model $S111 --stop-model runs/stop_type0_travel50/stop_1.9M.onnx --sprint-episodes 0 \
-    --out benchmarks/check_pair_type0_travel50_1.9M_vs_111.9M.json || true
+pair_check --sprint-model $S111 --stop-model runs/stop_type0_travel50/stop_1.9M.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_travel50_1.9M_vs_111.9M.json
 # session 18
 $PY benchmarks/compare_stops.py --sprint-model models/sprint_type0.onnx --stop-models models/stop_type0.onnx \
     runs/stop_type0_travel/stop_12.56M.onnx runs/stop_type0_travel/stop_14.4M.onnx --episodes 1000 \
@@ -154,11 +157,11 @@ $PY benchmarks/compare_stops.py --sprint-model models/sprint_type0.onnx --stop-m
 $PY benchmarks/compare_stops.py --sprint-model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
     runs/stop_type4_travel/stop_1.3M.onnx runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 \
     --out benchmarks/compare_stops_type4_s18.json
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
-    --sprint-episodes 0 --out benchmarks/check_pair_type4_travel_3.1M.json || true
+pair_check --sprint-model runs/sprint_type4_from0_v2/sprint_8.4M.onnx --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
+    --sprint-episodes 0 --out benchmarks/check_pair_type4_travel_3.1M.json
 $PY -m training.plots runs/stop_type4_travel docs/img/stop_type4_travel_curve.png
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model runs/stop_type0_travel/stop_12.56M.onnx \
-    --sprint-episodes 0 --out benchmarks/check_pair_type0_travel_12.6M_vs_103.1M.json || true
+pair_check --sprint-model runs/sprint_type0_more/sprint_103.1M.onnx --stop-model runs/stop_type0_travel/stop_12.56M.onnx \
+    --sprint-episodes 0 --out benchmarks/check_pair_type0_travel_12.6M_vs_103.1M.json
 for s in 0 7 1 2; do  # the lean-gated hand-over with the shipped pair
   $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
       --episodes-per-extent 100 --seed $s --gate-lean-deg 26 --gate-max-steps 4 --workers 2 --no-progress \
@@ -191,7 +194,7 @@ sweep720 4 2.1M runs/stop_type4_from0_v2/stop_2.1M.onnx s19 $T4S
 sweep720 4 travel_3.1M runs/stop_type4_travel/stop_3.1M.onnx s19 $T4S
 $PY benchmarks/compare_stops.py --sprint-model $T4S --stop-models runs/stop_type4_from0_v2/stop_2.1M.onnx \
     runs/stop_type4_travel/stop_3.1M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type4_s19_seed1.json
-$PY benchmarks/check_pair.py --sprint-model $T4S --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
+pair_check --sprint-model $T4S --stop-model runs/stop_type4_travel/stop_3.1M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type4_s19.json
 # type 3 ships runs/stop_type3_travel/stop_1.7M.onnx (the stop before: runs/stop_type3_from0_v2/stop_1.3M.onnx)
 sweep720 3 1.3M runs/stop_type3_from0_v2/stop_1.3M.onnx s19 $T3S
@@ -200,7 +203,7 @@ $PY benchmarks/compare_stops.py --sprint-model $T3S --stop-models runs/stop_type
     runs/stop_type3_travel/stop_1.7M.onnx --episodes 500 --seed 0 --out benchmarks/compare_stops_type3_s19.json
 $PY benchmarks/compare_stops.py --sprint-model $T3S --stop-models runs/stop_type3_from0_v2/stop_1.3M.onnx \
     runs/stop_type3_travel/stop_1.7M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type3_s19_seed1.json
-$PY benchmarks/check_pair.py --sprint-model $T3S --stop-model runs/stop_type3_travel/stop_1.7M.onnx \
+pair_check --sprint-model $T3S --stop-model runs/stop_type3_travel/stop_1.7M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type3_travel_1.7M.json
 $PY -m training.plots runs/stop_type3_travel docs/img/stop_type3_travel_curve.png
 for s in 0 1; do  # type 0's sprint at 128.90M steps (not shipped)
@@ -214,8 +217,8 @@ for s in 0 1; do
 done
 $BIN/agent-eval stop --sprint-model $S153 --stop-model $S0OLD --extents 4.0 --episodes-per-extent 500 --seed 0 $EV \
     --out benchmarks/eval_stop_type0_behind_fp10_153.4M_top500.json > /dev/null
-$PY benchmarks/check_pair.py --sprint-model $S153 --stop-model $S0OLD \
-    --sprint-episodes 0 --out benchmarks/check_pair_type0_fp10_153.4M.json || true  # fails: 5/100, 13/100
+pair_check --sprint-model $S153 --stop-model $S0OLD \
+    --sprint-episodes 0 --out benchmarks/check_pair_type0_fp10_153.4M.json  # fails: 5/100, 13/100
 $PY -m training.plots runs/sprint_type0_fp10 docs/img/sprint_type0_fp10_curve.png
 # session 21: type 1 ships runs/stop_type1_travel/stop_2.6M.onnx (the stop before: runs/stop_type1_from0_v2/stop_3.3M_for_5.4M_sprint.onnx)
 T1OLD=runs/stop_type1_from0_v2/stop_3.3M_for_5.4M_sprint.onnx; T1NEW=runs/stop_type1_travel/stop_2.6M.onnx
@@ -225,13 +228,13 @@ for s in 0 1; do
 done
 sweep720 1 stop_type1 $T1OLD s21 $T1S
 sweep720 1 travel_2.6M $T1NEW s21 $T1S
-$PY benchmarks/check_pair.py --sprint-model $T1S --stop-model $T1NEW \
+pair_check --sprint-model $T1S --stop-model $T1NEW \
     --sprint-episodes 0 --out benchmarks/check_pair_type1_travel_2.6M.json
 $PY -m training.plots runs/stop_type1_travel docs/img/stop_type1_travel_curve.png
 # session 21: type 0 ships the 153.36M sprint with runs/stop_type0_for153/stop_2.9M.onnx
 $PY benchmarks/compare_stops.py --sprint-model $S153 --stop-models $S0OLD \
     runs/stop_type0_for153/stop_2.9M.onnx --episodes 500 --seed 1 --out benchmarks/compare_stops_type0_for153_2.9M_seed1.json
-$PY benchmarks/check_pair.py --sprint-model $S153 --stop-model runs/stop_type0_for153/stop_2.9M.onnx \
+pair_check --sprint-model $S153 --stop-model runs/stop_type0_for153/stop_2.9M.onnx \
     --sprint-episodes 0 --out benchmarks/check_pair_type0_fp10_153.4M_for153_2.9M.json
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
     --episodes-per-extent 100 --seed 7 $EV --out benchmarks/eval_stop_type0_top_seed7.json > /dev/null  # seed 0: eval_stop_type0_top.json
@@ -252,7 +255,7 @@ for s in 0 1; do
 done
 sweep720 2 from0_v3_2.2M $T2OLD s22 $T2S
 sweep720 2 travel_1.6M $T2NEW s22 $T2S
-$PY benchmarks/check_pair.py --sprint-model $T2S --stop-model $T2NEW \
+pair_check --sprint-model $T2S --stop-model $T2NEW \
     --sprint-episodes 0 --out benchmarks/check_pair_type2_travel_1.6M.json
 $PY -m training.plots runs/stop_type2_travel docs/img/stop_type2_travel_curve.png
 # session 23: type 1's stop against the 10.87M sprint (runs/stop_type1_for10); that sprint stumbles after the runtime's
@@ -277,13 +280,13 @@ done
 sweep720 1 travel_2.6M $T1P s23 $S109
 sweep720 1 for10_3.5M $T1A s23 $S109
 sweep720 1 for12_5.6M $T1C s23 $S122
-$PY benchmarks/check_pair.py --sprint-model $S109 --stop-model $T1A --sprint-episodes 0 \
-    --out benchmarks/check_pair_type1_for10_3.5M.json || true        # fails: the demos (3/10, 7/10)
-$PY benchmarks/check_pair.py --sprint-model $S122 --stop-model $T1A --sprint-episodes 0 \
-    --out benchmarks/check_pair_type1_kf_12.2M_for10_3.5M.json || true  # fails: 4/100 (seed 7), 10/240, 1/10 demos
-$PY benchmarks/check_pair.py --sprint-model $S122 --stop-model $T1B --sprint-episodes 0 \
-    --out benchmarks/check_pair_type1_kf_12.2M_for12_4.6M.json || true  # fails: 3/100 (seed 0)
-$PY benchmarks/check_pair.py --sprint-model $S122 --stop-model $T1C --sprint-episodes 0 \
+pair_check --sprint-model $S109 --stop-model $T1A --sprint-episodes 0 \
+    --out benchmarks/check_pair_type1_for10_3.5M.json        # fails: the demos (3/10, 7/10)
+pair_check --sprint-model $S122 --stop-model $T1A --sprint-episodes 0 \
+    --out benchmarks/check_pair_type1_kf_12.2M_for10_3.5M.json  # fails: 4/100 (seed 7), 10/240, 1/10 demos
+pair_check --sprint-model $S122 --stop-model $T1B --sprint-episodes 0 \
+    --out benchmarks/check_pair_type1_kf_12.2M_for12_4.6M.json  # fails: 3/100 (seed 0)
+pair_check --sprint-model $S122 --stop-model $T1C --sprint-episodes 0 \
     --out benchmarks/check_pair_type1_kf_12.2M_for12_5.6M.json
 $PY -m training.plots runs/sprint_type1_from164 docs/img/sprint_type1_from164_curve.png
 $PY -m training.plots runs/sprint_type1_kf docs/img/sprint_type1_kf_curve.png
@@ -306,9 +309,9 @@ for s in 0 1; do
 done
 sweep720 2 for6_2.2M $T2A s24 $S61
 sweep720 2 for6_3.8M $T2B s24 $S61
-$PY benchmarks/check_pair.py --sprint-model $S61 --stop-model $T2B --sprint-episodes 0 \
-    --out benchmarks/check_pair_type2_from164_6.1M_for6_3.8M.json || true  # fails: 3/100, 3/100
-$PY benchmarks/check_pair.py --sprint-model $S61 --stop-model $T2A --sprint-episodes 0 \
+pair_check --sprint-model $S61 --stop-model $T2B --sprint-episodes 0 \
+    --out benchmarks/check_pair_type2_from164_6.1M_for6_3.8M.json  # fails: 3/100, 3/100
+pair_check --sprint-model $S61 --stop-model $T2A --sprint-episodes 0 \
     --out benchmarks/check_pair_type2_from164_6.1M_for6_2.2M.json
 $PY -m training.plots runs/sprint_type2_from164 docs/img/sprint_type2_from164_curve.png
 $PY -m training.plots runs/stop_type2_for6 docs/img/stop_type2_for6_curve.png
@@ -336,8 +339,8 @@ $BIN/agent-eval stop --sprint-model runs/sprint_type4_from164/sprint_26.1M.onnx 
 # session 27: type 4 ships runs/sprint_type4_from164/sprint_26.1M.onnx with runs/stop_type4_for26/stop_4.0M.onnx
 S261=runs/sprint_type4_from164/sprint_26.1M.onnx
 for m in 4.0M 7.0M; do
-  $PY benchmarks/check_pair.py --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_$m.onnx --sprint-episodes 0 \
-      --out benchmarks/check_pair_type4_from164_26.1M_for26_$m.json || true  # 7.0M fails: 1/10 sprint demos fall
+  pair_check --sprint-model $S261 --stop-model runs/stop_type4_for26/stop_$m.onnx --sprint-episodes 0 \
+      --out benchmarks/check_pair_type4_from164_26.1M_for26_$m.json  # 7.0M fails: 1/10 sprint demos fall
   stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 500 1 eval_stop_type4_for26_${m}_vs_26.1M_top500_seed1
   sweep720 4 for26_$m runs/stop_type4_for26/stop_$m.onnx s27 $S261
 done
@@ -349,7 +352,7 @@ sprint_screen sprint_type0_std09 177.5M placed 200
 sprint_screen sprint_type0_std09 177.5M placed 1000
 sprint_screen sprint_type0_std09 177.5M keyframe 1000
 stop_top $S177 runs/stop_type0_for153/stop_2.9M.onnx 100 7 eval_stop_type0_shipped_vs_std09_177.5M_top_seed7
-$PY benchmarks/check_pair.py --sprint-model $S177 --stop-model runs/stop_type0_for153/stop_2.9M.onnx --sprint-episodes 0 \
+pair_check --sprint-model $S177 --stop-model runs/stop_type0_for153/stop_2.9M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_std09_177.5M_shipped_stop.json
 stop_top $S177 runs/stop_type0_for153/stop_2.9M.onnx 500 1 eval_stop_type0_shipped_vs_std09_177.5M_top500_seed1
 sweep720 0 for153_2.9M runs/stop_type0_for153/stop_2.9M.onnx s28 $S177
@@ -359,8 +362,8 @@ done > benchmarks/demo_sprint_seconds.txt
 P177=runs/stop_type0_for177/stop_1.4M.onnx   # the stop fine-tuned against it (not shipped: 1/10 target demos fall)
 for sd in 7 0; do stop_top $S177 $P177 100 $sd eval_stop_type0_for177_1.4M_vs_177.5M_top_seed$sd; done
 stop_top $S177 $P177 500 1 eval_stop_type0_for177_1.4M_vs_177.5M_top500_seed1
-$PY benchmarks/check_pair.py --sprint-model $S177 --stop-model $P177 --sprint-episodes 0 \
-    --out benchmarks/check_pair_type0_std09_177.5M_for177_1.4M.json || true
+pair_check --sprint-model $S177 --stop-model $P177 --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_std09_177.5M_for177_1.4M.json
 # session 28: type 4's stop resumed 7.01M -> 10.14M at focus_prob 0.35 (not shipped: 3/100 with seed 7, 2 of them sprint falls)
 for m in 8.2M 9.2M 10.0M; do
   stop_top $S261 runs/stop_type4_for26/stop_$m.onnx 100 7 eval_stop_type4_for26_${m}_vs_26.1M_top_seed7
@@ -388,7 +391,7 @@ for m in 6.5M 6.8M 7.5M; do
   for sd in 7 0; do stop_top $S177 $P50/stop_$m.onnx 100 $sd eval_stop_type0_t50_${m}_vs_177.5M_top_seed$sd; done
 done
 stop_top $S177 $P50/stop_7.5M.onnx 500 1 eval_stop_type0_t50_7.5M_vs_177.5M_top500_seed1
-$PY benchmarks/check_pair.py --sprint-model $S177 --stop-model $P50/stop_7.5M.onnx --sprint-episodes 0 \
+pair_check --sprint-model $S177 --stop-model $P50/stop_7.5M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_std09_177.5M_t50_7.5M.json
 sweep720 0 t50_7.5M $P50/stop_7.5M.onnx s29 $S177
 $PY -m training.plots runs/stop_type0_for177 docs/img/stop_type0_for177_curve.png
@@ -496,7 +499,7 @@ $PY benchmarks/gait_limits.py --models $S40 --out benchmarks/gait_limits_type0_s
 fall_screen() {  # fall_screen MODEL OUT_NAME: 1,000 + 1,000 placed, seed 0, with fall traces, then their anatomy
   $BIN/agent-eval sprint --model $1 --episodes 1000 --seed 0 --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_$2.json > /dev/null
 }
-fall_screen models/sprint_type0.onnx shipped_177.5M_placed_1000_seed0_falls
+fall_screen runs/sprint_type0_std09/sprint_177.5M.onnx shipped_177.5M_placed_1000_seed0_falls
 fall_screen $HEAD/sprint_275.4M.onnx head_275.4M_placed_1000_seed0_falls
 for m in "nom 280.7M" "nomfp 284.8M" "headstd 279.6M" "headstd 283.0M" "headstd 286.9M"; do set -- $m; fall_screen runs/sprint_type0_$1/sprint_$2.onnx ${1}_${2}_placed_1000_seed0; done
 for f in shipped_177.5M_placed_1000_seed0_falls:shipped_177.5M head_275.4M_placed_1000_seed0_falls:head_275.4M \
@@ -533,7 +536,7 @@ $BIN/agent-eval sprint --model $ENS --episodes 200 --seed 0 --randomize "$RAND" 
 $BIN/agent-eval sprint --model $ENS --episodes 1000 --seed 0 --start keyframe $EV --out benchmarks/eval_sprint_type0_ens3c_headstd_keyframe_1000_seed0.json > /dev/null
 $BIN/agent-eval sprint --model runs/ensembles/sprint_type0_head_headstd_ens5.onnx --episodes 1000 --seed 0 --start placed --fall-traces $EV --out benchmarks/eval_sprint_type0_ens5_head_headstd_placed_1000_seed0.json > /dev/null
 fall_screen $HSTD/sprint_294.0M.onnx headstd_294.0M_placed_1000_seed0
-$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model runs/stop_type0_t50/stop_7.5M.onnx --sprint-episodes 0 \
+pair_check --sprint-model $ENS --stop-model runs/stop_type0_t50/stop_7.5M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_ens3c_headstd_t50_7.5M.json > /dev/null
 $PY benchmarks/weight_average.py runs/soups/headstd_soup3.onnx $HSTD/sprint_279.6M.onnx $HSTD/sprint_283.0M.onnx $HSTD/sprint_286.9M.onnx
 $PY -m training.orientation_bias runs/soups/headstd_soup3.onnx --episodes 50 --write > /dev/null 2>&1
@@ -548,24 +551,24 @@ for m in 1.3M 2.8M 4.3M; do for sd in 7 0; do
   $BIN/agent-eval stop --sprint-model $ENS --stop-model runs/stop_type0_forens/stop_$m.onnx --extents 4.0 --episodes-per-extent 100 \
       --seed $sd $EV --out benchmarks/eval_stop_type0_forens_${m}_vs_ens3_top_seed$sd.json > /dev/null
 done; done
-$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model runs/stop_type0_forens/stop_2.8M.onnx --sprint-episodes 0 \
+pair_check --sprint-model $ENS --stop-model runs/stop_type0_forens/stop_2.8M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_ens3c_headstd_forens_2.8M.json > /dev/null
 # session 42: the shipped stop re-tuned against the ensemble (forens 4.31M) checked; stops from 12 and 13.5 s of sprint
 # (the 20-s demo's field-end stop); forens_t100 probed (top speed seeds 7 and 0, 13.5 s); the pair shipped since (models/)
 # and the pair before with seeded demos
 F43=runs/stop_type0_forens/stop_4.3M.onnx; T100=runs/stop_type0_forens_t100
-$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $F43 --sprint-episodes 0 \
-    --out benchmarks/check_pair_type0_ens3c_headstd_forens_4.3M.json > /dev/null || true
-$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $F43 --sprint-episodes 0 --demos-only \
-    --out benchmarks/check_pair_type0_ens3c_headstd_forens_4.3M_seeded_demos.json > /dev/null || true
-$PY benchmarks/check_pair.py --sprint-model runs/sprint_type0_std09/sprint_177.5M.onnx --stop-model runs/stop_type0_t50/stop_7.5M.onnx \
-    --sprint-episodes 0 --demos-only --out benchmarks/check_pair_type0_shipped_seeded_demos.json > /dev/null
+pair_check --sprint-model $ENS --stop-model $F43 --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_4.3M.json > /dev/null
+pair_check --sprint-model $ENS --stop-model $F43 --sprint-episodes 0 --demos-only \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_4.3M_seeded_demos.json > /dev/null
+pair_check --sprint-model runs/sprint_type0_std09/sprint_177.5M.onnx --stop-model runs/stop_type0_t50/stop_7.5M.onnx \
+    --sprint-episodes 0 --demos-only --out benchmarks/check_pair_type0_177.5M_t50_7.5M_seeded_demos.json > /dev/null
 for x in 12 13.5; do
   $BIN/agent-eval stop --sprint-model $ENS --stop-model $F43 --extents $x --episodes-per-extent 100 --seed 0 $EV \
       --out benchmarks/eval_stop_type0_forens_4.3M_vs_ens3_${x}s_seed0.json > /dev/null
 done
 $BIN/agent-eval stop --sprint-model runs/sprint_type0_std09/sprint_177.5M.onnx --stop-model runs/stop_type0_t50/stop_7.5M.onnx \
-    --extents 13.5 --episodes-per-extent 100 --seed 0 $EV --out benchmarks/eval_stop_type0_shipped_13.5s_seed0.json > /dev/null
+    --extents 13.5 --episodes-per-extent 100 --seed 0 $EV --out benchmarks/eval_stop_type0_177.5M_t50_7.5M_13.5s_seed0.json > /dev/null
 for m in 2.1M 2.9M 4.0M 4.2M 5.0M 6.1M; do
   for sd in 7 0; do
     $BIN/agent-eval stop --sprint-model $ENS --stop-model $T100/stop_$m.onnx --extents 4.0 --episodes-per-extent 100 --seed $sd $EV \
@@ -574,17 +577,15 @@ for m in 2.1M 2.9M 4.0M 4.2M 5.0M 6.1M; do
   $BIN/agent-eval stop --sprint-model $ENS --stop-model $T100/stop_$m.onnx --extents 13.5 --episodes-per-extent 100 --seed 0 $EV \
       --out benchmarks/eval_stop_type0_forens_t100_${m}_vs_ens3_13.5s_seed0.json > /dev/null
 done
-$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $T100/stop_4.0M.onnx --sprint-episodes 0 \
-    --out benchmarks/check_pair_type0_ens3c_headstd_forens_t100_4.0M.json > /dev/null || true
-$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $T100/stop_4.0M.onnx --sprint-episodes 0 --demos-only \
-    --out benchmarks/check_pair_type0_ens3c_headstd_forens_t100_4.0M_seeded_demos.json > /dev/null || true
-$PY benchmarks/check_pair.py --sprint-model $ENS --stop-model $T100/stop_6.1M.onnx --sprint-episodes 0 \
+pair_check --sprint-model $ENS --stop-model $T100/stop_4.0M.onnx --sprint-episodes 0 \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_t100_4.0M.json > /dev/null
+pair_check --sprint-model $ENS --stop-model $T100/stop_4.0M.onnx --sprint-episodes 0 --demos-only \
+    --out benchmarks/check_pair_type0_ens3c_headstd_forens_t100_4.0M_seeded_demos.json > /dev/null
+pair_check --sprint-model $ENS --stop-model $T100/stop_6.1M.onnx --sprint-episodes 0 \
     --out benchmarks/check_pair_type0_ens3c_headstd_forens_t100_6.1M.json > /dev/null
-$PY benchmarks/check_pair.py --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --sprint-episodes 0 \
+pair_check --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --sprint-episodes 0 \
     --demos-only --out benchmarks/check_pair_shipped_demos_round2.json > /dev/null
 $BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
     --episodes-per-extent 500 --seed 1 $EV --out benchmarks/eval_stop_type0_top_seed1_500.json > /dev/null
-$BIN/agent-eval stop --sprint-model models/sprint_type0.onnx --stop-model models/stop_type0.onnx --extents 4.0 \
-    --episodes-per-extent 100 --seed 7 $EV --out benchmarks/eval_stop_type0_top_seed7.json > /dev/null
 $PY -m training.plots $T100 docs/img/stop_type0_forens_t100_curve.png
 echo done

@@ -116,6 +116,16 @@ def test_orientation_bias_cli_refuses_a_stop_model_with_or_without_write(caplog)
     assert stop.read_bytes() == before
 
 
+def test_orientation_bias_cli_exits_1_when_no_run_goes_far_enough(tmp_path: Path, caplog):
+    """A random-weight sprint falls at once: nothing measured is an error, with or without ``--write``."""
+    from training.orientation_bias import main as bias_main
+
+    (member,) = _random_members(tmp_path, 1)
+    with caplog.at_level(logging.ERROR):
+        assert bias_main([str(member), "--episodes", "2", "--envs", "2"]) == 1
+    assert "no sprint episode travelled far enough" in caplog.text
+
+
 def _random_members(tmp_path: Path, n: int, **meta_changes) -> list[Path]:
     """Policies whose graphs have unnamed nodes (``write_random_policy``), with the robot's metadata."""
     import dataclasses

@@ -90,7 +90,7 @@ def measure_and_store(path: Path, episodes: int, num_envs: int = 16, seed: int =
     log.info("heading deviation %.2f +- %.2f deg over %d episodes with bias %.2f (speed %.2f m/s, falls %.0f%%)",
              m.mean_deg, m.std_deg, m.episodes, old, m.mean_speed_mps, 100 * m.fall_rate)
     if m.episodes == 0:
-        (log.error if write else log.warning)("%s: no sprint episode travelled far enough to measure a heading bias", path)
+        log.error("%s: no sprint episode travelled far enough to measure a heading bias", path)
         return None
     if write:
         write_bias_to_onnx(path, old + m.mean_deg)
