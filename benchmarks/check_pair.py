@@ -87,10 +87,10 @@ def check_pair(sprint_model: str, stop_model: str, sprint_episodes: int = 1000, 
         r = evaluate_stop(sprint_model, stop_model, parse_extents(extents), per, workers=workers, seed=seed, progress=False)
         rows = [e for e in r["extents"] if e["stop_distance_m"] is not None]
         sprint_falls = r.get("sprint_falls", 0)
-        falls = r["falls"] if with_sprint else r["falls"] - sprint_falls
+        left_out = 0 if with_sprint else sprint_falls  # runs that fell before a hand-over: not this check's
+        falls = r["falls"] - left_out
         result["checks"][name] = {
-            "falls": falls, "episodes": r["episodes"] if with_sprint else r["episodes"] - sprint_falls,
-            "limit": limit, "passed": falls <= limit,
+            "falls": falls, "episodes": r["episodes"] - left_out, "limit": limit, "passed": falls <= limit,
             "sprint_falls": sprint_falls, "gate": r.get("gate"),
             "max_speed_mps": _span(rows, "max_speed_mps")[1],
             "stop_distance_m": _span(rows, "stop_distance_m"), "rotation_deg": _span(rows, "rotation_deg")}

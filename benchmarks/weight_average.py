@@ -25,8 +25,9 @@ def weight_average(members: list[Path], out: Path) -> None:
 
     from training.ensemble import check_compatible, load_member
 
-    loaded = [load_member(Path(p)) for p in members]  # refused like an ensemble's members
-    check_compatible([meta for _, meta in loaded], [Path(p) for p in members])
+    paths = [Path(p) for p in members]
+    loaded = [load_member(p) for p in paths]  # refused like an ensemble's members
+    check_compatible([meta for _, meta in loaded], paths)
     models = [model for model, _ in loaded]
     params = [{i.name: numpy_helper.to_array(i).astype(np.float64) for i in m.graph.initializer} for m in models]
     raw_w = [p["pi_net.0.weight"] * p["obs_inv_std"][None, :] for p in params]
